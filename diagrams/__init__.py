@@ -1,0 +1,1 @@
+"""Diagram builders, experiment runners and the robogp command line."""

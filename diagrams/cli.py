@@ -1,0 +1,46 @@
+"""The ``robogp`` command line: ``robogp bench NAME [--quick] [--seeds N] [--out DIR]``."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from pathlib import Path
+
+from robogp.diagrams.bench import BENCHES, BenchOptions, run_bench
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="robogp", description=__doc__)
+    commands = parser.add_subparsers(dest="command", required=True)
+    bench = commands.add_parser("bench", help="run a benchmark and write DIR/NAME.json")
+    bench.add_argument("name", choices=sorted(BENCHES))
+    bench.add_argument("--quick", action="store_true", help="smoke-test size (about a minute)")
+    bench.add_argument("--seeds", type=_positive_int, default=None,
+                       help="Monte Carlo runs per configuration (default: the protocol's)")
+    bench.add_argument("--out", type=Path, default=Path("bench_out"), help="output folder")
+    bench.add_argument("--resume", action="store_true",
+                       help="reuse the finished runs stored in the output folder")
+    bench.add_argument("--quiet", action="store_true", help="no progress bars")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    args = build_parser().parse_args(argv)
+    options = BenchOptions(quick=args.quick, seeds=args.seeds, out=args.out,
+                           resume=args.resume, quiet=args.quiet)
+    path = run_bench(args.name, options, command=shlex.join(["robogp", *argv]))
+    print(f"wrote {path}")
+    return 0
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text}")
+    return value
+
+
+if __name__ == "__main__":
+    sys.exit(main())

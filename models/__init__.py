@@ -1,0 +1,1 @@
+"""What we know about a robot: GP models, kernels and the math of each algorithm (no Drake systems)."""
