@@ -1,0 +1,53 @@
+"""JointFriction: the friction torque of a robot's joints, to add to the plant's actuation."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from robogp.models.friction import FrictionParameters, friction_step
+
+
+class JointFriction(LeafSystem):
+    """Joint friction torque: viscous + Coulomb while sliding, stick with break-away at rest.
+
+    .. pydrake_system::
+
+        name: JointFriction
+        input_ports:
+        - joint_state
+        output_ports:
+        - friction_torque
+
+    joint_state (2n: q, v) [rad, rad/s]; friction_torque (n) [N·m], the generalized force
+    the joints feel (add it to the actuation). Prismatic joints in m, m/s and N.
+    Discrete: every `period` seconds (the plant's step) stores which joints are stuck and
+    where; the torque is computed from the present state and that memory, so a break-away
+    or a re-stick acts at once. The update is an unrestricted one, like MultibodyPlant's
+    own step, so that both read the state before the step. The model is
+    `robogp.models.friction.friction_step`.
+    """
+
+    def __init__(self, params: FrictionParameters, period: float):
+        super().__init__()
+        if not period > 0:
+            raise ValueError(f"period: expected > 0 s, got {period}")
+        n = params.num_joints
+        self._params = params
+        self._joint_state = self.DeclareVectorInputPort("joint_state", 2 * n)
+        self._memory = self.DeclareDiscreteState(3 * n)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
+        self.DeclareVectorOutputPort("friction_torque", n, self._calc_torque,
+                                     {self.all_sources_ticket()})
+
+    def _step(self, context) -> tuple[np.ndarray, np.ndarray]:
+        x = self._joint_state.Eval(context)
+        n = self._params.num_joints
+        memory = context.get_discrete_state(self._memory).get_value()
+        return friction_step(self._params, x[:n], x[n:], memory)
+
+    def _calc_torque(self, context, output: BasicVector):
+        output.SetFromVector(self._step(context)[0])
+
+    def _update(self, context, state):
+        state.get_mutable_discrete_state(self._memory).SetFromVector(self._step(context)[1])
