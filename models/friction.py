@@ -91,7 +91,8 @@ def friction_step(params: FrictionParameters, q, v, memory) -> tuple[np.ndarray,
     spring = -params.stick_stiffness * (q - anchor)
     breaks = stuck & (np.abs(spring) > params.breakaway)
     stuck = stuck & ~breaks
-    hold = np.clip(spring - params.stick_damping * v, -params.breakaway, params.breakaway)
+    limit = params.breakaway
+    hold = np.minimum(np.maximum(spring - params.stick_damping * v, -limit), limit)
     direction = np.where(breaks, -np.sign(spring), np.sign(v))
     sliding = -params.coulomb * direction - params.viscous * v
     tau = np.where(stuck, hold, sliding)

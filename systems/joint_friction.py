@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
 from robogp.models.friction import FrictionParameters, friction_step
 
@@ -36,18 +37,28 @@ class JointFriction(LeafSystem):
         self._params = params
         self._joint_state = self.DeclareVectorInputPort("joint_state", 2 * n)
         self._memory = self.DeclareDiscreteState(3 * n)
+        self._step = self.DeclareCacheEntry(
+            "friction torque and stick memory (4n)",
+            ValueProducer(allocate=lambda: AbstractValue.Make(np.zeros(4 * n)),
+                          calc=self._calc_step),
+            {self.all_sources_ticket()})
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
         self.DeclareVectorOutputPort("friction_torque", n, self._calc_torque,
-                                     {self.all_sources_ticket()})
+                                     {self._step.ticket()})
 
-    def _step(self, context) -> tuple[np.ndarray, np.ndarray]:
+    @property
+    def params(self) -> FrictionParameters:
+        return self._params
+
+    def _calc_step(self, context, value):
         x = self._joint_state.Eval(context)
         n = self._params.num_joints
         memory = context.get_discrete_state(self._memory).get_value()
-        return friction_step(self._params, x[:n], x[n:], memory)
+        value.set_value(np.concatenate(friction_step(self._params, x[:n], x[n:], memory)))
 
     def _calc_torque(self, context, output: BasicVector):
-        output.SetFromVector(self._step(context)[0])
+        output.SetFromVector(self._step.Eval(context)[:self._params.num_joints])
 
     def _update(self, context, state):
-        state.get_mutable_discrete_state(self._memory).SetFromVector(self._step(context)[1])
+        memory = self._step.Eval(context)[self._params.num_joints:]
+        state.get_mutable_discrete_state(self._memory).SetFromVector(memory)

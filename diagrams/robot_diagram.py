@@ -1,0 +1,300 @@
+"""The closed loop every robot builder shares: plant, drives, friction, controller, loggers.
+
+```
+trajectory source ─ desired state, acceleration ─┐
+plant state ─ selector ─ joint state ─────────────┴─ PidController | InverseDynamicsController
+   ─ torque ─ 1/K_eq ─ commanded current ─ saturation ─ motor current ─ K_eq ─(+ friction)─ plant
+```
+
+The drive's rotor inertia enters the plant as reflected inertia and its motor damping as
+joint damping (M_eq and B_eq of (4.4)); the motor current is the commanded current
+clipped at the drive's current limit (an ideal current loop). Geometry and a SceneGraph
+are added only with Meshcat, so that a plain simulation spends no time on contact.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+from pydrake.geometry import (CollisionFilterDeclaration, GeometrySet, Meshcat,
+                              MeshcatVisualizer, SceneGraph)
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.multibody.tree import BodyIndex
+from pydrake.systems.controllers import InverseDynamicsController, PidController
+from pydrake.systems.framework import Diagram, DiagramBuilder, System
+from pydrake.systems.primitives import (Adder, Demultiplexer, LogVectorOutput, MatrixGain,
+                                        Saturation, TrajectorySource, VectorLogSink)
+from pydrake.trajectories import PiecewisePolynomial
+
+from robogp.models.drives import DriveParameters
+from robogp.models.friction import FrictionParameters
+from robogp.models.trajectories import check_seed
+from robogp.systems.joint_friction import JointFriction
+
+CONTROLLERS = ("pid", "inverse_dynamics")
+
+
+@dataclass
+class RobotDiagramConfig:
+    """What every robot builder reads; a robot's config subclass sets its defaults.
+
+    time_step: plant step [s]; log_period: logger sample period [s]; duration: how long the
+    reference is laid out [s]; controller: "pid" | "inverse_dynamics" (the latter on the
+    true model, as the reference); kp [N·m/rad], ki [N·m/(rad·s)], kd [N·m·s/rad] per
+    actuated joint (empty: the robot's defaults; N/m etc. for prismatic joints); drive:
+    rotor inertia and motor damping in the plant; friction: the JointFriction block (needs
+    the drive); trajectory: "sinusoids" | "waypoints" | "circle"; num_sinusoids and
+    max_angular_velocity [rad/s] of the sinusoids; reference_sample_period: knots of the
+    reference polynomial [s]; seed: of the random trajectory.
+    """
+
+    time_step: float = 1e-3
+    log_period: float = 0.008
+    duration: float = 10.0
+    controller: str = "pid"
+    kp: list[float] = field(default_factory=list)
+    ki: list[float] = field(default_factory=list)
+    kd: list[float] = field(default_factory=list)
+    drive: bool = True
+    friction: bool = False
+    trajectory: str = "sinusoids"
+    num_sinusoids: int = 200
+    max_angular_velocity: float = 2.0
+    reference_sample_period: float = 0.01
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """What the shared builder needs to know about one robot (SI units, rad).
+
+    add_model(plant) parses the description into the plant and welds its base;
+    actuated_joints: joint names in actuation order (empty: the joints the file actuates,
+    or else every one-degree-of-freedom joint); drive, friction(time_step,
+    reflected_inertia); default gains kp, ki, kd; make_trajectory(config, plant).
+    """
+
+    name: str
+    add_model: Callable[[MultibodyPlant], None]
+    actuated_joints: tuple[str, ...]
+    drive: DriveParameters
+    friction: Callable[[float, np.ndarray], FrictionParameters] | None
+    kp: np.ndarray
+    ki: np.ndarray
+    kd: np.ndarray
+    make_trajectory: Callable
+
+
+@dataclass(frozen=True)
+class RobotHandles:
+    """Named parts of a built robot diagram (loggers sample every `log_period`).
+
+    drive: the drive as simulated (without_rotor() when the drive is off); joint_indices:
+    the actuated joints' position indices in the plant state.
+    """
+
+    trajectory: object
+    drive: DriveParameters
+    joint_indices: np.ndarray
+    trajectory_source: TrajectorySource
+    controller: System
+    friction: JointFriction | None
+    state_logger: VectorLogSink
+    desired_state_logger: VectorLogSink
+    desired_acceleration_logger: VectorLogSink
+    acceleration_logger: VectorLogSink
+    commanded_current_logger: VectorLogSink
+    motor_current_logger: VectorLogSink
+    friction_logger: VectorLogSink | None
+    scene_graph: SceneGraph | None
+    visualizer: MeshcatVisualizer | None
+    meshcat: Meshcat | None
+
+
+def build_robot_diagram(spec: RobotSpec, config: RobotDiagramConfig,
+                        meshcat: Meshcat | None = None, trajectory=None
+                        ) -> tuple[Diagram, MultibodyPlant, RobotHandles]:
+    """The closed loop of `spec` under `config`; `trajectory` overrides the configured one."""
+    _check_config(config)
+    if config.friction and spec.friction is None:
+        raise ValueError(f"config.friction: {spec.name} has no friction model; expected False")
+    builder = DiagramBuilder()
+    if meshcat is None:
+        plant, scene_graph = builder.AddSystem(MultibodyPlant(config.time_step)), None
+    else:
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, config.time_step)
+    spec.add_model(plant)
+    joints = _actuated_joints(plant, spec)
+    drive = spec.drive if config.drive else spec.drive.without_rotor()
+    _add_drives(plant, joints, drive)
+    plant.Finalize()
+    if scene_graph is not None:
+        _exclude_self_collisions(plant, scene_graph)
+
+    n = len(joints)
+    if trajectory is None:
+        trajectory = spec.make_trajectory(config, plant)
+    reference = builder.AddSystem(TrajectorySource(_reference_polynomial(trajectory, n, config)))
+    split = builder.AddSystem(Demultiplexer([2 * n, n]))
+    builder.Connect(reference.get_output_port(), split.get_input_port())
+    joint_indices = np.array([joint.position_start() for joint in joints])
+    selector = builder.AddSystem(MatrixGain(_state_selector(plant, joint_indices)))
+    builder.Connect(plant.get_state_output_port(), selector.get_input_port())
+
+    controller = _add_controller(builder, plant, spec, config, n)
+    builder.Connect(selector.get_output_port(), controller.get_input_port(0))
+    builder.Connect(split.get_output_port(0), controller.get_input_port(1))
+    if config.controller == "inverse_dynamics":
+        builder.Connect(split.get_output_port(1), controller.get_input_port(2))
+
+    k_eq = drive.current_to_torque
+    to_current = builder.AddSystem(MatrixGain(np.diag(1.0 / k_eq)))
+    limit = builder.AddSystem(Saturation(-drive.current_limit, drive.current_limit))
+    to_torque = builder.AddSystem(MatrixGain(np.diag(k_eq)))
+    builder.Connect(controller.get_output_port(0), to_current.get_input_port())
+    builder.Connect(to_current.get_output_port(), limit.get_input_port())
+    builder.Connect(limit.get_output_port(), to_torque.get_input_port())
+    friction = None
+    if config.friction:
+        params = spec.friction(config.time_step, drive.reflected_inertia)
+        friction = builder.AddSystem(JointFriction(params, config.time_step))
+        total = builder.AddSystem(Adder(2, n))
+        builder.Connect(selector.get_output_port(), friction.get_input_port())
+        builder.Connect(to_torque.get_output_port(), total.get_input_port(0))
+        builder.Connect(friction.get_output_port(), total.get_input_port(1))
+        builder.Connect(total.get_output_port(), plant.get_actuation_input_port())
+    else:
+        builder.Connect(to_torque.get_output_port(), plant.get_actuation_input_port())
+
+    def log(port):
+        return LogVectorOutput(port, builder, config.log_period)
+
+    visualizer = None
+    if meshcat is not None:
+        visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat)
+    handles = RobotHandles(
+        trajectory=trajectory, drive=drive, joint_indices=joint_indices,
+        trajectory_source=reference, controller=controller, friction=friction,
+        state_logger=log(plant.get_state_output_port()),
+        desired_state_logger=log(split.get_output_port(0)),
+        desired_acceleration_logger=log(split.get_output_port(1)),
+        acceleration_logger=log(plant.get_generalized_acceleration_output_port()),
+        commanded_current_logger=log(to_current.get_output_port()),
+        motor_current_logger=log(limit.get_output_port()),
+        friction_logger=None if friction is None else log(friction.get_output_port()),
+        scene_graph=scene_graph, visualizer=visualizer, meshcat=meshcat)
+    diagram = builder.Build()
+    diagram.set_name(f"{spec.name}_diagram")
+    return diagram, plant, handles
+
+
+def model_file(name: str) -> Path:
+    """Path of a description file in robogp/models/robots."""
+    import robogp.models.robots as robots
+    return Path(robots.__file__).parent / name
+
+
+def add_model_file(plant: MultibodyPlant, path: Path, base_link: str | None = None) -> None:
+    """Parses `path` into `plant` and welds its base to the world.
+
+    The base is `base_link`, or else the model's first body unless the file already
+    attaches the model to the world.
+    """
+    (instance,) = Parser(plant).AddModels(str(path))
+    if base_link is None:
+        joints = [plant.get_joint(i) for i in plant.GetJointIndices(instance)]
+        if any(joint.parent_body().index() == plant.world_body().index() for joint in joints):
+            return
+        base = plant.get_body(plant.GetBodyIndices(instance)[0]).body_frame()
+    else:
+        base = plant.GetFrameByName(base_link, instance)
+    plant.WeldFrames(plant.world_frame(), base)
+
+
+def _check_config(config: RobotDiagramConfig) -> None:
+    check_seed(config.seed)
+    for name in ("time_step", "log_period", "reference_sample_period"):
+        if not getattr(config, name) > 0:
+            raise ValueError(f"config.{name}: expected > 0 s, got {getattr(config, name)}")
+    if not config.duration >= 0:
+        raise ValueError(f"config.duration: expected ≥ 0 s, got {config.duration}")
+    if config.controller not in CONTROLLERS:
+        raise ValueError(f"config.controller: expected one of {CONTROLLERS}, "
+                         f"got {config.controller!r}")
+    if config.friction and not config.drive:
+        raise ValueError("config.friction: True needs config.drive = True (the stick spring "
+                         "is sized on the rotors' reflected inertia)")
+
+
+def _actuated_joints(plant: MultibodyPlant, spec: RobotSpec) -> list:
+    if spec.actuated_joints:
+        return [plant.GetJointByName(name) for name in spec.actuated_joints]
+    if plant.num_actuators() > 0:
+        return [plant.get_joint_actuator(i).joint() for i in plant.GetJointActuatorIndices()]
+    joints = [plant.get_joint(i) for i in plant.GetJointIndices()]
+    return [joint for joint in joints if joint.num_positions() == 1]
+
+
+def _add_drives(plant: MultibodyPlant, joints, drive: DriveParameters) -> None:
+    """One actuator a joint (unless the file declares it) with the drive's rotor and damping."""
+    for k, joint in enumerate(joints):
+        actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices()
+                     if plant.get_joint_actuator(i).joint().index() == joint.index()]
+        actuator = actuators[0] if actuators else plant.AddJointActuator(
+            f"{joint.name()}_drive", joint, drive.torque_limit[k])
+        actuator.set_default_gear_ratio(drive.gear_ratio[k])
+        actuator.set_default_rotor_inertia(drive.rotor_inertia[k])
+        joint.set_default_damping(joint.default_damping() + drive.joint_damping[k])
+
+
+def _exclude_self_collisions(plant: MultibodyPlant, scene_graph: SceneGraph) -> None:
+    geometries = [g for i in range(plant.num_bodies())
+                  for g in plant.GetCollisionGeometriesForBody(plant.get_body(BodyIndex(i)))]
+    scene_graph.collision_filter_manager().Apply(
+        CollisionFilterDeclaration().ExcludeWithin(GeometrySet(geometries)))
+
+
+def _state_selector(plant: MultibodyPlant, joint_indices: np.ndarray) -> np.ndarray:
+    """(2n, n_x) matrix picking the actuated joints' positions and velocities."""
+    nq, n = plant.num_positions(), joint_indices.size
+    S = np.zeros((2 * n, plant.num_multibody_states()))
+    S[np.arange(n), joint_indices] = 1.0
+    S[n + np.arange(n), nq + joint_indices] = 1.0
+    return S
+
+
+def _add_controller(builder, plant, spec: RobotSpec, config: RobotDiagramConfig, n: int):
+    gains = [_gain(config, spec, name, n) for name in ("kp", "ki", "kd")]
+    if config.controller == "pid":
+        return builder.AddSystem(PidController(*gains))
+    if plant.num_actuated_dofs() != plant.num_velocities():
+        raise ValueError(f"config.controller: 'inverse_dynamics' needs a fully actuated "
+                         f"plant; {spec.name} has {plant.num_actuated_dofs()} actuated of "
+                         f"{plant.num_velocities()} velocities")
+    return builder.AddSystem(InverseDynamicsController(plant, *gains,
+                                                       has_reference_acceleration=True))
+
+
+def _gain(config: RobotDiagramConfig, spec: RobotSpec, name: str, n: int) -> np.ndarray:
+    value = np.asarray(getattr(config, name) or getattr(spec, name), dtype=np.float64)
+    if value.shape != (n,):
+        raise ValueError(f"config.{name}: expected {n} gains, one per actuated joint of "
+                         f"{spec.name}, got {value.tolist()}")
+    return value
+
+
+def _reference_polynomial(trajectory, n: int, config: RobotDiagramConfig) -> PiecewisePolynomial:
+    """Cubic Hermite of [q; q̇; q̈] (3n rows) on knots every reference_sample_period."""
+    if trajectory.num_joints != n:
+        raise ValueError(f"trajectory: expected a width of {n} joints (the actuated joints), "
+                         f"got {trajectory.num_joints}")
+    count = max(int(np.ceil(config.duration / config.reference_sample_period)), 1) + 2
+    times = config.reference_sample_period * np.arange(count)
+    q, qd, qdd = trajectory.evaluate(times)
+    values = np.hstack([q, qd, qdd])
+    slopes = np.hstack([qd, qdd, np.gradient(qdd, times, axis=0)])
+    return PiecewisePolynomial.CubicHermite(times, values.T, slopes.T)

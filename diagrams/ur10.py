@@ -1,0 +1,87 @@
+"""The UR10 in closed loop: `make_ur10_diagram(config, meshcat=None, *, trajectory=None)`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.geometry import Meshcat
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import Diagram
+
+from robogp.diagrams.robot_diagram import (RobotDiagramConfig, RobotHandles, RobotSpec,
+                                           add_model_file, build_robot_diagram, model_file)
+from robogp.models.drives import UR10_DRIVE
+from robogp.models.friction import ur10_friction
+from robogp.models.robots.ur10 import UR10_Q_REF
+from robogp.models.trajectories import (cartesian_circle, random_hemisphere_waypoints,
+                                        random_sinusoids)
+
+UR10_TOOL_FRAME = "dh_6"        # the flange (DH frame 6)
+
+
+@dataclass
+class UR10Config(RobotDiagramConfig):
+    """RobotDiagramConfig for the UR10 (1 ms plant step, data every 8 ms as in §4.6).
+
+    position_std: of the sinusoids about UR10_Q_REF [rad]; num_waypoints and
+    max_joint_speed [rad/s] of hemisphere reaching (points 0.5–1.1 m from the base, z ≥ 0);
+    circle_radius [m] and circle_speed [m/s]: the Cartesian circle of §3.4/§4.6, centred
+    circle_radius behind the flange's position at UR10_Q_REF, in a horizontal plane.
+    """
+
+    num_sinusoids: int = 20
+    max_angular_velocity: float = 1.0
+    position_std: float = 0.25
+    num_waypoints: int = 10
+    max_joint_speed: float = 1.0
+    circle_radius: float = 0.3
+    circle_speed: float = 0.03
+
+
+def make_ur10_diagram(config: UR10Config | None = None, meshcat: Meshcat | None = None, *,
+                      trajectory=None) -> tuple[Diagram, MultibodyPlant, RobotHandles]:
+    """The UR10 under PID (or inverse-dynamics) control following `trajectory` (6 joints).
+
+    Without `trajectory`, the one `config.trajectory` names. The base link_0 is welded to
+    the world; the markers are drawn only in Meshcat (the plain loop has no geometry).
+    """
+    return build_robot_diagram(UR10_SPEC, config or UR10Config(), meshcat, trajectory)
+
+
+def _add_ur10(plant: MultibodyPlant) -> None:
+    add_model_file(plant, model_file("ur10.urdf"), "link_0")
+
+
+def _ur10_trajectory(config: UR10Config, plant: MultibodyPlant):
+    tool = plant.GetFrameByName(UR10_TOOL_FRAME)
+    if config.trajectory == "sinusoids":
+        return random_sinusoids(UR10_Q_REF, config.position_std, config.num_sinusoids,
+                                config.max_angular_velocity, config.seed)
+    if config.trajectory == "waypoints":
+        return random_hemisphere_waypoints(plant, tool, UR10_Q_REF,
+                                           num_points=config.num_waypoints,
+                                           max_joint_speed=config.max_joint_speed,
+                                           seed=config.seed)
+    if config.trajectory == "circle":
+        context = plant.CreateDefaultContext()
+        plant.SetPositions(context, UR10_Q_REF)
+        start = plant.CalcPointsPositions(context, tool, np.zeros(3), plant.world_frame())[:, 0]
+        center = start - np.array([config.circle_radius, 0.0, 0.0])
+        return cartesian_circle(plant, tool, UR10_Q_REF, center=center,
+                                radius=config.circle_radius, speed=config.circle_speed)
+    raise ValueError(f"config.trajectory: expected 'sinusoids', 'waypoints' or 'circle', "
+                     f"got {config.trajectory!r}")
+
+
+UR10_SPEC = RobotSpec(
+    name="ur10",
+    add_model=_add_ur10,
+    actuated_joints=tuple(f"joint_{i}" for i in range(1, 7)),
+    drive=UR10_DRIVE,
+    friction=ur10_friction,
+    kp=np.array([3000.0, 3000.0, 1500.0, 300.0, 300.0, 100.0]),       # N·m/rad
+    ki=np.array([3000.0, 3000.0, 1500.0, 300.0, 300.0, 100.0]),       # N·m/(rad·s)
+    kd=np.array([150.0, 150.0, 75.0, 15.0, 15.0, 5.0]),               # N·m·s/rad
+    make_trajectory=_ur10_trajectory,
+)
