@@ -23,6 +23,7 @@ from tqdm import tqdm
 # name -> "module:function"; imported lazily so that `robogp --help` stays fast.
 BENCHES: dict[str, str] = {
     "volterra": "robogp.diagrams.volterra_bench:run",
+    "sim": "robogp.diagrams.sim_bench:run",
 }
 
 

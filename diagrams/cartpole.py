@@ -10,12 +10,10 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram
 
 from robogp.diagrams.robot_diagram import (RobotDiagramConfig, RobotHandles, RobotSpec,
-                                           add_model_file, build_robot_diagram, model_file)
+                                           add_model_file, build_robot_diagram)
 from robogp.models.drives import CARTPOLE_DRIVE
+from robogp.models.robots import CARTPOLE_GRAVITY, cartpole_sdf
 from robogp.models.trajectories import random_sinusoids
-
-PILCO_GRAVITY = 9.82    # m/s²
-
 
 @dataclass
 class CartPoleConfig(RobotDiagramConfig):
@@ -37,9 +35,9 @@ def make_cartpole_diagram(config: CartPoleConfig | None = None, meshcat: Meshcat
     return build_robot_diagram(CARTPOLE_SPEC, config or CartPoleConfig(), meshcat, trajectory)
 
 
-def _add_cartpole(plant: MultibodyPlant) -> None:
-    add_model_file(plant, model_file("cartpole.sdf"))
-    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -PILCO_GRAVITY])
+def _add_cartpole(plant: MultibodyPlant, config: CartPoleConfig) -> None:
+    add_model_file(plant, cartpole_sdf())
+    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -CARTPOLE_GRAVITY])
 
 
 def _cartpole_trajectory(config: CartPoleConfig, plant: MultibodyPlant):

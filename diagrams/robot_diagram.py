@@ -72,14 +72,14 @@ class RobotDiagramConfig:
 class RobotSpec:
     """What the shared builder needs to know about one robot (SI units, rad).
 
-    add_model(plant) parses the description into the plant and welds its base;
+    add_model(plant, config) parses the description into the plant and welds its base;
     actuated_joints: joint names in actuation order (empty: the joints the file actuates,
     or else every one-degree-of-freedom joint); drive, friction(time_step,
     reflected_inertia); default gains kp, ki, kd; make_trajectory(config, plant).
     """
 
     name: str
-    add_model: Callable[[MultibodyPlant], None]
+    add_model: Callable[[MultibodyPlant, RobotDiagramConfig], None]
     actuated_joints: tuple[str, ...]
     drive: DriveParameters
     friction: Callable[[float, np.ndarray], FrictionParameters] | None
@@ -127,7 +127,8 @@ def build_robot_diagram(spec: RobotSpec, config: RobotDiagramConfig,
         plant, scene_graph = builder.AddSystem(MultibodyPlant(config.time_step)), None
     else:
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, config.time_step)
-    spec.add_model(plant)
+    plant.SetUseSampledOutputPorts(False)       # outputs (q̈ above all) at the present state
+    spec.add_model(plant, config)
     joints = _actuated_joints(plant, spec)
     drive = spec.drive if config.drive else spec.drive.without_rotor()
     _add_drives(plant, joints, drive)
@@ -192,19 +193,21 @@ def build_robot_diagram(spec: RobotSpec, config: RobotDiagramConfig,
     return diagram, plant, handles
 
 
-def model_file(name: str) -> Path:
-    """Path of a description file in robogp/models/robots."""
-    import robogp.models.robots as robots
-    return Path(robots.__file__).parent / name
-
-
 def add_model_file(plant: MultibodyPlant, path: Path, base_link: str | None = None) -> None:
-    """Parses `path` into `plant` and welds its base to the world.
-
-    The base is `base_link`, or else the model's first body unless the file already
-    attaches the model to the world.
-    """
+    """Parses the description file `path` into `plant` and welds its base (`weld_base`)."""
     (instance,) = Parser(plant).AddModels(str(path))
+    weld_base(plant, instance, base_link)
+
+
+def add_urdf_text(plant: MultibodyPlant, text: str, base_link: str | None = None) -> None:
+    """Parses URDF `text` into `plant` and welds its base (`weld_base`)."""
+    (instance,) = Parser(plant).AddModelsFromString(text, "urdf")
+    weld_base(plant, instance, base_link)
+
+
+def weld_base(plant: MultibodyPlant, instance, base_link: str | None) -> None:
+    """Welds `base_link`, or else the model's first body, to the world, unless the model
+    already has a joint to the world."""
     if base_link is None:
         joints = [plant.get_joint(i) for i in plant.GetJointIndices(instance)]
         if any(joint.parent_body().index() == plant.world_body().index() for joint in joints):

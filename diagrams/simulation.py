@@ -26,7 +26,7 @@ def simulate(diagram: Diagram, plant: MultibodyPlant, handles: RobotHandles, dur
         raise ValueError(f"duration: expected ≥ 0 s, got {duration}")
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
-    _set_initial_state(plant, handles, plant.GetMyMutableContextFromRoot(context))
+    _set_initial_state(plant, handles, context)
     ResetIntegratorFromFlags(simulator, "explicit_euler", plant.time_step())
     if handles.visualizer is not None:
         handles.visualizer.StartRecording()
@@ -39,7 +39,8 @@ def simulate(diagram: Diagram, plant: MultibodyPlant, handles: RobotHandles, dur
     return _dataset(plant, handles, context, duration, metadata or {})
 
 
-def _set_initial_state(plant, handles: RobotHandles, plant_context) -> None:
+def _set_initial_state(plant, handles: RobotHandles, context) -> None:
+    plant_context = plant.GetMyMutableContextFromRoot(context)
     q, qd, _ = handles.trajectory.evaluate([0.0])
     positions = plant.GetPositions(plant_context)
     velocities = plant.GetVelocities(plant_context)

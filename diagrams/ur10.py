@@ -10,10 +10,10 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import Diagram
 
 from robogp.diagrams.robot_diagram import (RobotDiagramConfig, RobotHandles, RobotSpec,
-                                           add_model_file, build_robot_diagram, model_file)
+                                           add_model_file, build_robot_diagram)
 from robogp.models.drives import UR10_DRIVE
 from robogp.models.friction import ur10_friction
-from robogp.models.robots.ur10 import UR10_Q_REF
+from robogp.models.robots import UR10_Q_REF, ur10_urdf
 from robogp.models.trajectories import (cartesian_circle, random_hemisphere_waypoints,
                                         random_sinusoids)
 
@@ -49,8 +49,8 @@ def make_ur10_diagram(config: UR10Config | None = None, meshcat: Meshcat | None 
     return build_robot_diagram(UR10_SPEC, config or UR10Config(), meshcat, trajectory)
 
 
-def _add_ur10(plant: MultibodyPlant) -> None:
-    add_model_file(plant, model_file("ur10.urdf"), "link_0")
+def _add_ur10(plant: MultibodyPlant, config: UR10Config) -> None:
+    add_model_file(plant, ur10_urdf(markers=True), "link_0")
 
 
 def _ur10_trajectory(config: UR10Config, plant: MultibodyPlant):

@@ -11,8 +11,9 @@ on the UR10) and is sized on the drive's reflected inertia so that an explicit s
 plant stays stable (`stick_gains`).
 
 Units: N·m, rad, rad/s for revolute joints (N, m, m/s for prismatic). The stick memory is a
-flat float64 vector [q_a (n), stuck (n, 0 or 1), last velocity (n)]; all zeros is a fine
-start (a joint at rest sticks where it is, a moving one slides). numpy only.
+flat float64 vector [q_a (n), stuck (n, 0 or 1), last velocity (n)]; a NaN anchor means
+"where the joint is now" (`initial_memory`). `friction_step` is idempotent: stepping twice from the same state gives
+the same torque and memory. numpy only.
 """
 
 from __future__ import annotations
@@ -76,6 +77,11 @@ def stick_gains(reflected_inertia, time_step: float, frequency_ratio: float = 0.
     return omega**2 * inertia, 2.0 * damping_ratio * omega * inertia
 
 
+def initial_memory(num_joints: int) -> np.ndarray:
+    """Stick memory at the start: every joint stuck where it is at its first step (NaN anchor)."""
+    return np.concatenate([np.full(num_joints, np.nan), np.ones(num_joints), np.zeros(num_joints)])
+
+
 def friction_step(params: FrictionParameters, q, v, memory) -> tuple[np.ndarray, np.ndarray]:
     """Friction torque τ_f [N·m] at (q, v) and the stick memory after this instant."""
     n = params.num_joints
@@ -84,7 +90,8 @@ def friction_step(params: FrictionParameters, q, v, memory) -> tuple[np.ndarray,
     if memory.shape != (3 * n,):
         raise ValueError(f"memory: expected shape ({3 * n},), got {memory.shape}")
     anchor, stuck, last_v = memory[:n], memory[n:2 * n] > 0.5, memory[2 * n:]
-    slowing = (np.abs(v) < params.stick_velocity) & (np.abs(v) <= np.abs(last_v))
+    anchor = np.where(np.isnan(anchor), q, anchor)
+    slowing = (np.abs(v) < params.stick_velocity) & (np.abs(v) < np.abs(last_v))
     restick = ~stuck & ((v * last_v < 0) | slowing)
     anchor = np.where(restick, q, anchor)
     stuck = stuck | restick

@@ -184,7 +184,8 @@ def position_ik(plant: MultibodyPlant, frame: Frame, targets, q_start, *,
             J = plant.CalcJacobianTranslationalVelocity(
                 context, JacobianWrtVariable.kQDot, frame, np.zeros(3), world, world)
             J_pinv = J.T @ np.linalg.inv(J @ J.T + damping**2 * np.eye(3))
-            step = J_pinv @ error + (np.eye(n) - J_pinv @ J) @ (posture_gain * (q_nominal - q))
+            null_space = np.eye(n) - np.linalg.pinv(J) @ J
+            step = J_pinv @ error + null_space @ (posture_gain * (q_nominal - q))
             q = np.clip(q + step, lower, upper)
             if np.linalg.norm(error) < tolerance:
                 break

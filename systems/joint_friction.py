@@ -6,7 +6,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
-from robogp.models.friction import FrictionParameters, friction_step
+from robogp.models.friction import FrictionParameters, friction_step, initial_memory
 
 
 class JointFriction(LeafSystem):
@@ -24,9 +24,10 @@ class JointFriction(LeafSystem):
     the joints feel (add it to the actuation). Prismatic joints in m, m/s and N.
     Discrete: every `period` seconds (the plant's step) stores which joints are stuck and
     where; the torque is computed from the present state and that memory, so a break-away
-    or a re-stick acts at once. The update is an unrestricted one, like MultibodyPlant's
-    own step, so that both read the state before the step. The model is
-    `robogp.models.friction.friction_step`.
+    or a re-stick acts at once. Use a plant without sampled output ports
+    (``SetUseSampledOutputPorts(False)``), whose step is a discrete update like this one,
+    so that both read the state before the step. Every joint starts stuck where it is
+    at the first step (a moving one breaks away at once). The model is `robogp.models.friction.friction_step`.
     """
 
     def __init__(self, params: FrictionParameters, period: float):
@@ -36,13 +37,13 @@ class JointFriction(LeafSystem):
         n = params.num_joints
         self._params = params
         self._joint_state = self.DeclareVectorInputPort("joint_state", 2 * n)
-        self._memory = self.DeclareDiscreteState(3 * n)
+        self._memory = self.DeclareDiscreteState(initial_memory(n))
         self._step = self.DeclareCacheEntry(
             "friction torque and stick memory (4n)",
             ValueProducer(allocate=lambda: AbstractValue.Make(np.zeros(4 * n)),
                           calc=self._calc_step),
             {self.all_sources_ticket()})
-        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareVectorOutputPort("friction_torque", n, self._calc_torque,
                                      {self._step.ticket()})
 
@@ -59,6 +60,6 @@ class JointFriction(LeafSystem):
     def _calc_torque(self, context, output: BasicVector):
         output.SetFromVector(self._step.Eval(context)[:self._params.num_joints])
 
-    def _update(self, context, state):
+    def _update(self, context, discrete_state):
         memory = self._step.Eval(context)[self._params.num_joints:]
-        state.get_mutable_discrete_state(self._memory).SetFromVector(memory)
+        discrete_state.get_mutable_vector(self._memory).SetFromVector(memory)

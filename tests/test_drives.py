@@ -12,7 +12,8 @@ from pydrake.systems.primitives import Adder, ConstantVectorSource
 
 from robogp.models.drives import (CARTPOLE_DRIVE, SCARA_DRIVE, UR10_DRIVE, DriveParameters,
                                   joint_torque, motor_current)
-from robogp.models.friction import FrictionParameters, friction_step, stick_gains, ur10_friction
+from robogp.models.friction import (FrictionParameters, friction_step, initial_memory, stick_gains,
+                                    ur10_friction)
 from robogp.systems.joint_friction import JointFriction
 
 STEP = 1e-3
@@ -27,7 +28,7 @@ def one_joint_friction() -> FrictionParameters:
 
 def simulate_one_joint(params, applied_torque, seconds=1.0):
     """A rotor of INERTIA under a constant torque and friction, stepped like a discrete plant."""
-    q, v, memory = 0.0, 0.0, np.zeros(3)
+    q, v, memory = 0.0, 0.0, initial_memory(1)
     for _ in range(int(seconds / STEP)):
         tau_f, memory = friction_step(params, [q], [v], memory)
         v += STEP * (applied_torque + tau_f[0]) / INERTIA
@@ -107,7 +108,9 @@ def test_joint_friction_block_ports_match_docstring_and_evaluate_the_model():
     context = block.CreateDefaultContext()
     q, v = np.linspace(-1, 1, 6), np.array([0.5, -0.5, 0.2, -0.2, 1.0, -1.0])
     block.get_input_port().FixValue(context, np.concatenate([q, v]))
-    expected, memory = friction_step(params, q, v, np.zeros(18))
+    sliding = np.concatenate([q, np.zeros(6), v])                  # every joint sliding
+    context.SetDiscreteState(0, sliding)
+    expected, memory = friction_step(params, q, v, sliding)
     assert np.allclose(block.get_output_port().Eval(context), expected)
     assert np.allclose(expected, -params.coulomb * np.sign(v) - params.viscous * v)
     Simulator(block, context).AdvanceTo(STEP / 2)          # runs the update at t = 0
@@ -118,6 +121,7 @@ def rotor_diagram(applied_torque):
     """A horizontal rotor (1 DOF, no gravity torque) in a 1 ms plant with JointFriction."""
     builder = DiagramBuilder()
     plant = builder.AddSystem(MultibodyPlant(STEP))
+    plant.SetUseSampledOutputPorts(False)       # its step reads the state before it, as ours
     body = plant.AddRigidBody("rotor", SpatialInertia(1.0, np.zeros(3), UnitInertia(0.1, 0.1, 0.1)))
     joint = plant.AddJoint(RevoluteJoint("joint", plant.world_frame(), body.body_frame(),
                                          [0.0, 0.0, 1.0]))

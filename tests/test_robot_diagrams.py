@@ -113,3 +113,20 @@ def test_meshcat_recording_is_written_as_static_html(tmp_path):
     simulate(diagram, plant, handles, 0.1, html_path=tmp_path / "ur10.html")
     html = (tmp_path / "ur10.html").read_text()
     assert "<html" in html.lower() and len(html) > 10_000
+
+
+def test_scara_kinematics_seed_builds_the_perturbed_robot():
+    def tool_position(config):
+        _, plant, _ = make_robot_diagram("scara", config)
+        context = plant.CreateDefaultContext()
+        plant.SetPositions(context, [0.3, 0.5, 0.1, 0.2])
+        return plant.CalcPointsPositions(context, plant.GetFrameByName("dh_4"), np.zeros(3),
+                                         plant.world_frame())[:, 0]
+    nominal = tool_position(robot_config("scara"))
+    perturbed = tool_position(robot_config("scara", kinematics_seed=4))
+    assert 1e-3 < np.linalg.norm(perturbed - nominal) < 0.3
+
+
+def test_cartpole_plant_uses_pilco_gravity():
+    _, plant, _ = make_robot_diagram("cartpole")
+    assert np.allclose(plant.gravity_field().gravity_vector(), [0.0, 0.0, -9.82])

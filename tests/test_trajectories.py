@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from pydrake.multibody.plant import MultibodyPlant
 
-from robogp.diagrams.robot_diagram import add_model_file, model_file
+from robogp.diagrams.robot_diagram import add_model_file
 from robogp.diagrams.ur10 import UR10_TOOL_FRAME
-from robogp.models.robots.ur10 import UR10_Q_REF
+from robogp.models.robots import UR10_Q_REF, ur10_urdf
 from robogp.models.trajectories import (QuinticWaypoints, SumOfSinusoids, cartesian_circle,
                                         position_ik, random_hemisphere_waypoints,
                                         random_sinusoids)
@@ -15,7 +15,7 @@ from robogp.models.trajectories import (QuinticWaypoints, SumOfSinusoids, cartes
 @pytest.fixture(scope="module")
 def ur10():
     plant = MultibodyPlant(0.0)
-    add_model_file(plant, model_file("ur10.urdf"), "link_0")
+    add_model_file(plant, ur10_urdf(markers=False), "link_0")
     plant.Finalize()
     return plant, plant.GetFrameByName(UR10_TOOL_FRAME)
 
