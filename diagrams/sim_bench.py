@@ -4,8 +4,8 @@ Headline: ``ur10_realtime_factor`` — simulated over wall seconds of a 10 s UR1
 PD control (PidController with ki = 0) with a 1 ms plant step and the drive model
 (goal ≥ 5 on 2 cores); ``scara_dataset_2000_s`` — wall seconds to build, simulate and
 collect the 2000-sample SCARA dataset of §3.4 (200 sinusoids a joint, 10 ms samples,
-σ = 0.01 N·m torque noise). Each timing is the median of `repeats` runs; --quick runs
-shorter horizons once.
+σ = 0.01 N·m torque noise). Each timing is the median of 3 runs; --quick runs once, with a
+2 s UR10 horizon.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from robogp.diagrams.simulation import simulate
 
 def run(options: BenchOptions) -> BenchReport:
     ur10_seconds = 2.0 if options.quick else 10.0
-    scara_samples = 200 if options.quick else 2000
+    scara_samples = 2000
     repeats = 1 if options.quick else 3
     seed = 0
     ur10_runs = {
