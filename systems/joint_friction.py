@@ -27,7 +27,8 @@ class JointFriction(LeafSystem):
     or a re-stick acts at once. Use a plant without sampled output ports
     (``SetUseSampledOutputPorts(False)``), whose step is a discrete update like this one,
     so that both read the state before the step. Every joint starts stuck where it is
-    at the first step (a moving one breaks away at once). The model is `robogp.models.friction.friction_step`.
+    at the first step (a moving one breaks away at once). The model is
+    `robogp.models.friction.friction_step`.
     """
 
     def __init__(self, params: FrictionParameters, period: float):
