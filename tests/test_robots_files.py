@@ -11,7 +11,8 @@ from robogp.models.robots.tags import NUM_TAG_IMAGES, TAG_BORDER_PIXELS, TAG_PIX
 
 def test_committed_urdfs_equal_generator_output():
     for name, text in generated_files().items():
-        assert (ROBOTS_DIRECTORY / name).read_text() == text, f"{name} is stale: run python -m robogp.models.robots.generate"
+        stale = f"{name} is stale: run python -m robogp.models.robots.generate"
+        assert (ROBOTS_DIRECTORY / name).read_text() == text, stale
 
 
 def test_shipped_tag_pngs_equal_regenerated_images_and_decode_to_their_ids():

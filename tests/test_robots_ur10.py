@@ -33,7 +33,9 @@ def _dh_reference(q):
     T, frames = np.eye(4), []
     for i in range(6):
         ct, st, ca, sa = np.cos(q[i]), np.sin(q[i]), np.cos(alpha[i]), np.sin(alpha[i])
-        A = np.array([[ct, -st * ca, st * sa, a[i] * ct], [st, ct * ca, -ct * sa, a[i] * st], [0, sa, ca, d[i]], [0, 0, 0, 1]])
+        A = np.array(
+            [[ct, -st * ca, st * sa, a[i] * ct], [st, ct * ca, -ct * sa, a[i] * st], [0, sa, ca, d[i]], [0, 0, 0, 1]]
+        )
         T = T @ A
         frames.append(T)
     return np.stack(frames)

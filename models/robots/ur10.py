@@ -166,13 +166,15 @@ _HEADER = (
     "inertias approximate each link as a solid cylinder of its mass about its centre of mass "
     "(radius, length: 0.08 0.2; 0.06 0.612; 0.045 0.5723; 0.05 0.12; 0.05 0.12; 0.045 0.045 m). "
     "Limits from the UR10 data sheet: +-2pi rad; 2.094 2.094 3.14 3.14 3.14 3.14 rad/s; "
-    "330 330 150 54 54 54 N m. Base link 4 kg (welded in use). Tags: AprilTag 36h11, black square 0.12 m on a 0.15 m plate."
+    "330 330 150 54 54 54 N m. Base link 4 kg (welded in use). "
+    "Tags: AprilTag 36h11, black square 0.12 m on a 0.15 m plate."
 )
 
 
 def _link_inertial(i):
     if i == 0:
-        return _urdf.inertial(UR10_BASE_MASS, (0, 0, 0.04), _urdf.solid_cylinder_inertia(UR10_BASE_MASS, 0.095, 0.08, (0, 0, 1)))
+        inertia = _urdf.solid_cylinder_inertia(UR10_BASE_MASS, 0.095, 0.08, (0, 0, 1))
+        return _urdf.inertial(UR10_BASE_MASS, (0, 0, 0.04), inertia)
     radius, length, axis = _INERTIA_CYLINDERS[i - 1]
     mass = UR10_MASSES[i - 1]
     return _urdf.inertial(mass, UR10_COMS[i - 1], _urdf.solid_cylinder_inertia(mass, radius, length, axis))
