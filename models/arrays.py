@@ -1,0 +1,53 @@
+"""Array in, array out: validation at the boundary and conversion between numpy and torch.
+
+Public models accept numpy arrays or torch tensors and answer in the same kind.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+DEFAULT_DTYPE = torch.float64
+
+
+def as_tensor(
+    value: Any,
+    name: str,
+    ndim: int | tuple[int, ...],
+    *,
+    device: torch.device | str | None = None,
+    dtype: torch.dtype = DEFAULT_DTYPE,
+    allow_empty: bool = False,
+) -> torch.Tensor:
+    """`value` as a finite tensor of `dtype` on `device` with ``ndim`` dimensions.
+
+    Raises ValueError naming `name`, what was expected and what came: wrong number of
+    dimensions, no rows, NaN or inf. Torch inputs keep their autograd graph.
+    """
+    allowed = (ndim,) if isinstance(ndim, int) else ndim
+    if isinstance(value, torch.Tensor):
+        tensor = value.to(device=device, dtype=dtype)
+    else:
+        try:
+            tensor = torch.as_tensor(np.asarray(value, dtype=np.float64), dtype=dtype, device=device)
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"{name} must be a numeric array, got {type(value).__name__}") from error
+    if tensor.ndim not in allowed:
+        expected = " or ".join(f"{n}-D" for n in allowed)
+        raise ValueError(f"{name} must be {expected}, got shape {tuple(tensor.shape)}")
+    if not allow_empty and (tensor.ndim == 0 or tensor.shape[0] == 0):
+        raise ValueError(f"{name} is empty: expected at least one row, got shape {tuple(tensor.shape)}")
+    if not torch.isfinite(tensor).all():
+        bad = int((~torch.isfinite(tensor)).sum())
+        raise ValueError(f"{name} holds {bad} NaN or inf entries; expected finite values")
+    return tensor
+
+
+def like_input(result: torch.Tensor, reference: Any) -> Any:
+    """`result` as a numpy array when `reference` was not a torch tensor, else unchanged."""
+    if isinstance(reference, torch.Tensor):
+        return result
+    return result.detach().cpu().numpy()
