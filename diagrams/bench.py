@@ -9,10 +9,13 @@ from __future__ import annotations
 
 import importlib
 import json
+import multiprocessing
+import os
 import platform
 import sys
 import time
 import traceback
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -33,7 +36,8 @@ class BenchOptions:
 
     quick: the CI smoke-test size (about a minute); seeds: Monte Carlo runs per
     configuration (None: the bench's protocol); out: output folder; resume: reuse the
-    finished runs stored under ``out``; quiet: no progress bars.
+    finished runs stored under ``out``; quiet: no progress bars; workers: processes
+    that run Monte Carlo runs in parallel.
     """
 
     quick: bool = False
@@ -41,6 +45,7 @@ class BenchOptions:
     out: Path = Path("bench_out")
     resume: bool = False
     quiet: bool = False
+    workers: int = 1
 
 
 @dataclass
@@ -105,36 +110,59 @@ def run_monte_carlo(
     resume: bool = False,
     quiet: bool = False,
     label: str = "runs",
+    workers: int = 1,
 ) -> dict[str, dict[str, Any]]:
     """Runs ``fn(**run.args)`` for every run and stores each result as ``store/KEY.json``.
 
     Each run must be deterministic from its arguments (its seed among them). A run that
     raises is recorded as ``{"failed": True, "error": ...}`` and the others go on. With
-    `resume`, runs whose file already exists are read back instead of run again.
-    Returns key -> result, in the order of `runs`.
+    `resume`, runs whose file already exists are read back instead of run again. With
+    `workers` > 1, runs go to that many processes (`fn` must be importable), each with
+    an equal share of the torch threads. Returns key -> result, in the order of `runs`.
     """
     keys = [run.key for run in runs]
     if len(set(keys)) != len(keys):
         raise ValueError("Monte Carlo run keys must be unique")
     store.mkdir(parents=True, exist_ok=True)
-    results: dict[str, dict[str, Any]] = {}
-    failed = 0
-    bar = tqdm(runs, desc=label, disable=quiet or None, unit="run")
-    for run in bar:
-        path = store / f"{run.key}.json"
-        if resume and path.exists():
-            results[run.key] = json.loads(path.read_text())
-        else:
-            try:
-                result = {"failed": False, "args": run.args, **fn(**run.args)}
-            except Exception as error:  # a failed run is data, not the end of the sweep
-                result = {"failed": True, "args": run.args, "error": repr(error),
-                          "traceback": traceback.format_exc()}
-            path.write_text(json.dumps(result, indent=1, default=_json_default) + "\n")
-            results[run.key] = result
-        failed += results[run.key]["failed"]
-        bar.set_postfix(failed=failed)
-    return results
+    results = {run.key: json.loads((store / f"{run.key}.json").read_text())
+               for run in runs if resume and (store / f"{run.key}.json").exists()}
+    pending = [run for run in runs if run.key not in results]
+    bar = tqdm(total=len(runs), initial=len(results), desc=label, disable=quiet or None, unit="run")
+
+    def record(run: Run, result: dict[str, Any]) -> None:
+        (store / f"{run.key}.json").write_text(json.dumps(result, indent=1, default=_json_default) + "\n")
+        results[run.key] = result
+        bar.update(1)
+        bar.set_postfix(failed=sum(r["failed"] for r in results.values()))
+
+    if workers <= 1:
+        for run in pending:
+            record(run, _attempt(fn, run.args))
+    else:
+        threads = max(1, (os.cpu_count() or 1) // workers)
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(workers, mp_context=context, initializer=torch_threads,
+                                 initargs=(threads,)) as pool:
+            futures = {pool.submit(_attempt, fn, run.args): run for run in pending}
+            for future in as_completed(futures):
+                record(futures[future], future.result())
+    bar.close()
+    return {key: results[key] for key in keys}
+
+
+def torch_threads(count: int) -> None:
+    """Limits torch to `count` threads (a worker process's share of the cores)."""
+    import torch
+
+    torch.set_num_threads(count)
+
+
+def _attempt(fn: Callable[..., dict[str, Any]], args: dict[str, Any]) -> dict[str, Any]:
+    """fn(**args) with its outcome; a run that raises is data, not the end of the sweep."""
+    try:
+        return {"failed": False, "args": args, **fn(**args)}
+    except Exception as error:
+        return {"failed": True, "args": args, "error": repr(error), "traceback": traceback.format_exc()}
 
 
 def _json_default(value: Any) -> Any:

@@ -22,6 +22,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--resume", action="store_true",
                        help="reuse the finished runs stored in the output folder")
     bench.add_argument("--quiet", action="store_true", help="no progress bars")
+    bench.add_argument("--workers", type=_positive_int, default=1,
+                       help="processes running Monte Carlo runs in parallel (default 1)")
     return parser
 
 
@@ -29,7 +31,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     args = build_parser().parse_args(argv)
     options = BenchOptions(quick=args.quick, seeds=args.seeds, out=args.out,
-                           resume=args.resume, quiet=args.quiet)
+                           resume=args.resume, quiet=args.quiet, workers=args.workers)
     path = run_bench(args.name, options, command=shlex.join(["robogp", *argv]))
     print(f"wrote {path}")
     return 0

@@ -17,6 +17,7 @@ import torch
 from torch import nn
 
 from robogp.models.arrays import DEFAULT_DTYPE, as_tensor, like_input
+from robogp.models.gp.optimise import minimise_adam, minimise_lbfgs
 from robogp.models.gp.linalg import cholesky_solve, gaussian_negative_log_likelihood, robust_cholesky
 from robogp.models.kernels.base import Kernel, kernel_from_spec, positive, raw_parameter
 
@@ -108,8 +109,8 @@ class ExactGP:
         with torch.no_grad():
             return -float(self.negative_log_marginal_likelihood())
 
-    def _parameters(self) -> list[nn.Parameter]:
-        return [p for name, p in self.hyper_.named_parameters()
+    def _named_parameters(self) -> list[tuple[str, nn.Parameter]]:
+        return [(name, p) for name, p in self.hyper_.named_parameters()
                 if self.learn_noise or name != "raw_noise_var"]
 
     def _train(self, optimizer: str, restarts: int, seed: int, max_iter: int, lr: float) -> None:
@@ -137,38 +138,22 @@ class ExactGP:
 
     def _perturb(self, generator: torch.Generator) -> None:
         with torch.no_grad():
-            for parameter in self._parameters():
+            for _, parameter in self._named_parameters():
                 noise = torch.randn(parameter.shape, generator=generator, dtype=parameter.dtype)
                 parameter.add_(noise.to(parameter.device))
 
     def _optimise(self, optimizer: str, max_iter: int, lr: float) -> float:
         """Minimises the NLML per sample from the current hyperparameters; returns the NLML."""
-        parameters = self._parameters()
+        names, parameters = zip(*self._named_parameters())
         scale = 1.0 / self.Y_.numel()
+        loss = lambda: scale * self.negative_log_marginal_likelihood()
         if optimizer == "lbfgs":
-            solver = torch.optim.LBFGS(parameters, lr=1.0, max_iter=max_iter, history_size=20,
-                                       line_search_fn="strong_wolfe", tolerance_grad=1e-7,
-                                       tolerance_change=1e-10)
-
-            def closure():
-                solver.zero_grad()
-                loss = scale * self.negative_log_marginal_likelihood()
-                loss.backward()
-                return loss
-
-            solver.step(closure)
+            value = minimise_lbfgs(loss, list(parameters), list(names), max_iter)
         else:
-            solver = torch.optim.Adam(parameters, lr=lr)
-            for _ in range(max_iter):
-                solver.zero_grad()
-                loss = scale * self.negative_log_marginal_likelihood()
-                loss.backward()
-                solver.step()
-        with torch.no_grad():
-            value = float(self.negative_log_marginal_likelihood())
+            value = minimise_adam(loss, list(parameters), max_iter, lr)
         if not math.isfinite(value):
-            raise ValueError("training diverged: the marginal likelihood is not finite")
-        return value
+            raise ValueError("training failed: the marginal likelihood was never finite")
+        return value / scale
 
     def _refresh_cache(self) -> None:
         with torch.no_grad():

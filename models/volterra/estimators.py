@@ -51,12 +51,16 @@ class VolterraModel:
 
 
 def fit_volterra(u, y, memory: int, order: int, kernel: str = "MPK", seed: int = 0,
-                 restarts: int = 0, max_iter: int = 200, noise_std: float = 0.3) -> VolterraModel:
+                 restarts: int = 0, max_iter: int = 200, noise_std: float = 0.3,
+                 warm_start: int | None = None, fine_iter: int = 15) -> VolterraModel:
     """Fits a GP Volterra model of `order` r and `memory` m to input u (T,) and output y (T,).
 
     y is divided by its standard deviation for training (the model rescales back);
-    `noise_std` is the initial noise in those units. Hyperparameters by L-BFGS on the
-    marginal likelihood, with `restarts` seeded by `seed`.
+    `noise_std` is the initial noise in those units. Hyperparameters by L-BFGS-B on the
+    marginal likelihood (`max_iter` iterations), with `restarts` seeded by `seed`. With
+    `warm_start` = n < T, they are first trained on the first n samples, then refined on
+    all T for `fine_iter` iterations: the same optimum class at a fraction of the O(T³)
+    cost per iteration.
     """
     regressors = lagged_inputs(u, memory)
     y = np.asarray(y, dtype=np.float64)
@@ -66,6 +70,13 @@ def fit_volterra(u, y, memory: int, order: int, kernel: str = "MPK", seed: int =
         raise ValueError(f"order must be a positive integer, got {order!r}")
     scale = float(np.std(y)) or 1.0
     prior = volterra_kernel(kernel, int(memory), int(order), float(np.mean(regressors[:, 0] ** 2)) or 1.0)
-    gp = ExactGP(prior, noise_std=noise_std).fit(regressors, y / scale, restarts=restarts,
-                                                 seed=seed, max_iter=max_iter)
+    targets = y / scale
+    if warm_start is not None and warm_start < len(y):
+        coarse = ExactGP(prior, noise_std=noise_std).fit(regressors[:warm_start], targets[:warm_start],
+                                                         restarts=restarts, seed=seed, max_iter=max_iter)
+        gp = ExactGP(coarse.kernels_[0], noise_std=float(coarse.noise_std_[0])).fit(
+            regressors, targets, max_iter=fine_iter)
+    else:
+        gp = ExactGP(prior, noise_std=noise_std).fit(regressors, targets, restarts=restarts,
+                                                     seed=seed, max_iter=max_iter)
     return VolterraModel(gp=gp, memory=int(memory), output_scale=scale)
