@@ -42,6 +42,7 @@ class VolterraBenchConfig:
     wiener_memory: int = 70
     wiener_orders: tuple[int, ...] = (2, 3, 4, 5)
     wiener_snr_db: tuple[float, ...] = (20.0, 5.0)
+    wiener_low_snr_orders: tuple[int, ...] = (2, 3)  # orders also run at the second SNR (Fig. 6.3)
     wiener_runs_main: int = 10          # r = 3 at 20 dB, the headline configuration
     wiener_runs_other: int = 5
     wiener_max_iter: int = 150          # L-BFGS-B iterations on the warm-start subset
@@ -51,7 +52,8 @@ class VolterraBenchConfig:
 
 
 QUICK = VolterraBenchConfig(samples=300, runs=3, max_iter=60, wiener_samples=400, wiener_memory=30,
-                            wiener_orders=(3,), wiener_snr_db=(20.0,), wiener_runs_main=1,
+                            wiener_orders=(3,), wiener_snr_db=(20.0,), wiener_low_snr_orders=(),
+                            wiener_runs_main=1,
                             wiener_runs_other=1, wiener_max_iter=20,
                             wiener_warm_start=None)
 
@@ -101,6 +103,8 @@ def planned_runs(cfg: VolterraBenchConfig, runs: int | None) -> list[Run]:
     wiener = []
     for order in cfg.wiener_orders:
         for snr in cfg.wiener_snr_db:
+            if snr != cfg.wiener_snr_db[0] and order not in cfg.wiener_low_snr_orders:
+                continue
             main = order == 3 and snr == cfg.wiener_snr_db[0]
             count = runs or (cfg.wiener_runs_main if main else cfg.wiener_runs_other)
             wiener += [Run(f"wiener_r{order}_snr{int(snr)}_seed{k:03d}",
@@ -206,5 +210,7 @@ def headline(metrics: dict, cfg: VolterraBenchConfig) -> dict:
         if name.startswith("wiener") and name != f"wiener_r3_snr{int(cfg.wiener_snr_db[0])}":
             for kernel, value in group["median_fit"].items():
                 head[f"{name}_median_fit_{kernel}"] = value
+    if "cholesky_path" in metrics:
+        head["cholesky_path_over_bare_torch"] = metrics["cholesky_path"]["ratio"]
     head["runs_failed"] = len(metrics["failed"])
     return head
