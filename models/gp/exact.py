@@ -159,6 +159,9 @@ class ExactGP:
         with torch.no_grad():
             self.L_, self.jitter_ = robust_cholesky(self.hyper_.gram(self.X_))
             self.alpha_ = cholesky_solve(self.L_, self._residual)
+            identity = torch.eye(self.L_.shape[-1], dtype=self.L_.dtype, device=self.L_.device)
+            self._L_inverse = torch.linalg.solve_triangular(self.L_, identity, upper=False)
+        self._frozen_hyper = copy.deepcopy(self.hyper_).requires_grad_(False)
 
     # --------------------------------------------------------------- prediction
     def predict(self, Xq, return_var: bool = True, include_noise: bool = False):
@@ -189,6 +192,20 @@ class ExactGP:
                           "ill-conditioned (try a larger noise_std)", RuntimeWarning)
         variance = variance.clamp_min(0.0)
         return variance + self.hyper_.noise_var if include_noise else variance
+
+    def posterior(self, xq: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Latent mean and variance at the torch rows xq (Q, D), each (Q, P), for inner loops.
+
+        Differentiable w.r.t. xq with the hyperparameters detached (a frozen copy made at
+        fit); the variance k(x, x) − ‖L⁻¹ K(X, x)‖² uses the cached L⁻¹, so a batch is
+        two matrix products, O(N²) per row. Checks nothing: validate xq once, outside.
+        """
+        self._check_fitted()
+        cross = self._frozen_hyper.cross(xq, self.X_)                            # (P, Q, N)
+        mean = (cross @ self.alpha_[..., None]).squeeze(-1).T + self._prior_mean(xq)
+        projected = cross @ self._L_inverse.transpose(-1, -2)                   # rows L⁻¹ k
+        variance = self._frozen_hyper.prior_var(xq) - (projected ** 2).sum(-1)
+        return mean, variance.T.clamp_min(0.0)
 
     def mean_gradient(self, Xq):
         """∂mean/∂x at each query row: (Q, D) for one output, (Q, P, D) for P outputs."""
