@@ -1,0 +1,209 @@
+"""The MC-PILCO loop (thesis Algorithm 1) with a checkpoint after every trial.
+
+Trial 0 applies random forces; trial k ≥ 1 learns the GP model from trials 0..k−1,
+optimises the policy on it, then applies the policy. Experience is counted as the
+duration of the trials the model learned from: trial k's policy was trained on
+k · trial_duration seconds, so with 3 s trials the policy of trial 4 is the "12 s" one
+(its own 3 s are recorded but not learned from).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+
+from robogp.models.mcpilco.dynamics import SpeedIntegrationModel
+from robogp.models.mcpilco.optimise import OptimisationLog, RolloutSetup, optimise_policy
+from robogp.models.mcpilco.policy import RBFPolicy
+
+CHECKPOINT_FORMAT = 1
+
+
+@dataclass
+class MCPilcoConfig:
+    """MC-PILCO on the cart-pole (thesis §5.5.1; SI units).
+
+    period: sample time T_s [s]; trial_duration [s]; trials: policy trials after the
+    exploration; particles: M; policy_units: RBF units; force_limit [N];
+    initial_mean, initial_std: x0 ~ N(μ0, diag(σ0²)) [m, rad, m/s, rad/s]; kernel:
+    "rbf+mpk" | "rbf"; mpk_degree; gp_max_iter: L-BFGS iterations of each GP fit;
+    learning_rate and steps: Adam's for trial 1, then ×learning_rate_decay and
+    +steps_increment each trial; dropout: probability of dropping each policy weight at
+    each step; l1 [m], l2 [rad]: the cost's length scales; device: of the torch tensors;
+    seed: of everything random in the learner (the real system has its own).
+    """
+
+    period: float = 0.1
+    trial_duration: float = 3.0
+    trials: int = 4
+    particles: int = 100
+    policy_units: int = 100
+    force_limit: float = 10.0
+    initial_mean: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 0.0])
+    initial_std: list[float] = field(default_factory=lambda: [0.05, 0.05, 0.05, 0.05])
+    kernel: str = "rbf+mpk"
+    mpk_degree: int = 2
+    gp_max_iter: int = 200
+    learning_rate: float = 0.01
+    learning_rate_decay: float = 0.8
+    steps: int = 500
+    steps_increment: int = 250
+    dropout: float = 0.0
+    l1: float = 1.5
+    l2: float = 1.0
+    device: str = "cpu"
+    seed: int = 0
+
+    @property
+    def horizon(self) -> int:
+        """Steps in a trial."""
+        return int(round(self.trial_duration / self.period))
+
+    def schedule(self, trial: int) -> tuple[float, int]:
+        """Adam's learning rate (decreasing) and step count (increasing) for trial ≥ 1."""
+        return (self.learning_rate * self.learning_rate_decay ** (trial - 1),
+                self.steps + self.steps_increment * (trial - 1))
+
+    def rollout_setup(self, particles: int | None = None) -> RolloutSetup:
+        return RolloutSetup(tuple(self.initial_mean), tuple(self.initial_std),
+                            particles or self.particles, self.horizon, self.l1, self.l2, self.device)
+
+
+@dataclass
+class Trial:
+    """One interaction: measured states (T+1, 4), applied forces (T,) [N], and the true
+    states (T+1, 4) where the system knows them (a simulation)."""
+
+    states: np.ndarray
+    forces: np.ndarray
+    true_states: np.ndarray | None = None
+
+
+RealSystem = Callable[[int, RBFPolicy | None], Trial]
+"""system(trial, policy) runs one trial: random exploration when policy is None."""
+
+
+@dataclass
+class MCPilcoResult:
+    """Every trial, the optimisation log of each policy trial (index k−1 for trial k), the
+    final policy and the last model learned (None before trial 1)."""
+
+    config: MCPilcoConfig
+    trials: list[Trial]
+    logs: list[OptimisationLog]
+    policy: RBFPolicy
+    model: SpeedIntegrationModel | None
+
+
+def trial_seed(seed: int, trial: int) -> int:
+    """The seed of trial `trial`'s optimisation, independent of how the run was split."""
+    return int(np.random.SeedSequence([int(seed), int(trial)]).generate_state(1)[0])
+
+
+def run_mcpilco(config: MCPilcoConfig, system: RealSystem, checkpoint_dir: str | Path | None = None,
+                resume: bool = False, progress: bool = False) -> MCPilcoResult:
+    """Algorithm 1 for `config.trials` policy trials on `system`.
+
+    checkpoint_dir: where ``trial_KK.pt`` (data, policy, config, logs) and
+    ``trial_KK_model.pt`` (the GP model) are written after every trial; resume: continue
+    from the latest checkpoint there (which must exist and hold the same config).
+    """
+    if resume:
+        if checkpoint_dir is None:
+            raise ValueError("resume=True needs a checkpoint_dir")
+        result = load_checkpoint(latest_checkpoint(checkpoint_dir))
+        _check_same_config(result.config, config)
+    else:
+        result = MCPilcoResult(config, [], [], RBFPolicy(config.policy_units, config.force_limit,
+                                                          config.seed), None)
+    if not result.trials:
+        result.trials.append(system(0, None))
+        _save(result, checkpoint_dir)
+    for trial in range(len(result.trials), config.trials + 1):
+        result.model = SpeedIntegrationModel(config.kernel, config.mpk_degree, config.period,
+                                             config.device)
+        result.model.fit([t.states for t in result.trials], [t.forces for t in result.trials],
+                         seed=config.seed, max_iter=config.gp_max_iter)
+        learning_rate, steps = config.schedule(trial)
+        generator = torch.Generator().manual_seed(trial_seed(config.seed, trial))
+        result.logs.append(optimise_policy(result.model, result.policy, config.rollout_setup(),
+                                           steps, learning_rate, generator, config.dropout, progress))
+        result.trials.append(system(trial, result.policy))
+        _save(result, checkpoint_dir)
+    return result
+
+
+def checkpoint_path(checkpoint_dir: str | Path, trial: int) -> Path:
+    return Path(checkpoint_dir) / f"trial_{trial:02d}.pt"
+
+
+def latest_checkpoint(checkpoint_dir: str | Path) -> Path:
+    """The checkpoint of the last finished trial in `checkpoint_dir`."""
+    paths = sorted(Path(checkpoint_dir).glob("trial_[0-9][0-9].pt"))
+    if not paths:
+        raise FileNotFoundError(f"checkpoint_dir: no trial_KK.pt checkpoint in {checkpoint_dir}")
+    return paths[-1]
+
+
+def _save(result: MCPilcoResult, checkpoint_dir: str | Path | None) -> None:
+    if checkpoint_dir is None:
+        return
+    trial = len(result.trials) - 1
+    path = checkpoint_path(checkpoint_dir, trial)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    meta = {"format": CHECKPOINT_FORMAT, "trial": trial, "config": asdict(result.config),
+            "logs": [asdict(log) for log in result.logs]}
+    blob = {"meta": json.dumps(meta), "policy": result.policy.state_dict(),
+            "states": [_tensor(t.states) for t in result.trials],
+            "forces": [_tensor(t.forces) for t in result.trials],
+            "true_states": [_tensor(np.nan if t.true_states is None else t.true_states)
+                            for t in result.trials]}
+    if result.model is not None:
+        result.model.save(path.with_name(f"{path.stem}_model.pt"))
+    torch.save(blob, path.with_suffix(".tmp"))
+    path.with_suffix(".tmp").replace(path)
+
+
+def _tensor(values) -> torch.Tensor:
+    return torch.tensor(np.array(values, dtype=np.float64))
+
+
+def load_checkpoint(path: str | Path) -> MCPilcoResult:
+    """The state of a run after the trial that wrote `path` (read with weights_only=True)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint: expected a trial_KK.pt file, {path} does not exist")
+    blob = torch.load(path, weights_only=True, map_location="cpu")
+    meta = json.loads(blob["meta"])
+    if meta.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"{path}: expected checkpoint format {CHECKPOINT_FORMAT}, got {meta.get('format')!r}")
+    config = MCPilcoConfig(**meta["config"])
+    policy = RBFPolicy(config.policy_units, config.force_limit, config.seed)
+    policy.load_state_dict(blob["policy"])
+    trials = [Trial(x.numpy(), u.numpy(), None if z.ndim == 0 else z.numpy())
+              for x, u, z in zip(blob["states"], blob["forces"], blob["true_states"])]
+    model_path = path.with_name(f"{path.stem}_model.pt")
+    model = None
+    if model_path.is_file():
+        model = SpeedIntegrationModel.load(model_path, config.kernel, config.mpk_degree,
+                                           config.period, config.device)
+    return MCPilcoResult(config, trials, [OptimisationLog(**log) for log in meta["logs"]],
+                         policy, model)
+
+
+def _check_same_config(stored: MCPilcoConfig, given: MCPilcoConfig) -> None:
+    differing = {name: (value, getattr(given, name)) for name, value in asdict(stored).items()
+                 if value != getattr(given, name)}
+    if differing:
+        raise ValueError(f"config: the checkpoint was written with a different config; "
+                         f"fields (stored, given): {differing}")
+
+
+def exploration_forces(steps: int, force_limit: float, seed: int) -> np.ndarray:
+    """Random exploration (trial 0): one force a step, uniform in ±force_limit [N]."""
+    return np.random.default_rng(int(seed)).uniform(-force_limit, force_limit, int(steps))

@@ -1,0 +1,126 @@
+"""The GP dynamics model with speed integration (thesis §5.4.3, (5.9)–(5.10)).
+
+One GP per velocity learns Δq̇_t = q̇_{t+1} − q̇_t from x̃_t = [q1, q̇1, q̇2, cos q2, sin q2, u];
+the positions follow by integrating the velocity under constant acceleration over the
+sample period T_s: q_{t+1} = q_t + T_s q̇_t + (T_s / 2) Δq̇_t. States are [q1, q2, q̇1, q̇2]
+(m, rad, m/s, rad/s), forces u in N.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import torch
+
+from robogp.models.arrays import DEFAULT_DTYPE, as_tensor, like_input
+from robogp.models.gp import ExactGP
+from robogp.models.kernels import MPK, RBF, Kernel
+
+KERNELS = ("rbf+mpk", "rbf")
+INPUT_DIM = 6
+MPK_INCREMENT = 1e-3       # initial a_p of the MPK (6.28)
+NOISE_STD = 1e-2           # initial σ_n of Δq̇ [m/s, rad/s]
+
+
+def model_inputs(states: torch.Tensor, forces: torch.Tensor) -> torch.Tensor:
+    """x̃ = [q1, q̇1, q̇2, cos q2, sin q2, u] (..., 6) of states (..., 4) and forces (...,)."""
+    q1, q2, v1, v2 = states.unbind(-1)
+    return torch.stack([q1, v1, v2, torch.cos(q2), torch.sin(q2), forces], dim=-1)
+
+
+def make_kernel(kind: str, inputs: torch.Tensor, targets: torch.Tensor, mpk_degree: int = 2) -> Kernel:
+    """RBF + inhomogeneous MPK of `mpk_degree` (5.10), or RBF alone, with lengthscales
+    starting at the spread of each input and the RBF variance at the targets' variance."""
+    if kind not in KERNELS:
+        raise ValueError(f"kernel: expected one of {KERNELS}, got {kind!r}")
+    spread = inputs.std(0).clamp_min(1e-2)
+    kernel = RBF(INPUT_DIM, lengthscales=spread, variance=float(targets.var().clamp_min(1e-6)))
+    if kind == "rbf+mpk":
+        kernel = kernel + MPK(INPUT_DIM, mpk_degree, increments=MPK_INCREMENT, inhomogeneous=True)
+    return kernel
+
+
+def training_set(states: Sequence, forces: Sequence) -> tuple[torch.Tensor, torch.Tensor]:
+    """Inputs x̃_t (N, 6) and targets Δq̇_t (N, 2) of trials: states[k] (T_k+1, 4), forces[k] (T_k,)."""
+    if len(states) != len(forces) or not states:
+        raise ValueError(f"states and forces: expected the same positive number of trials, "
+                         f"got {len(states)} and {len(forces)}")
+    inputs, targets = [], []
+    for k, (x, u) in enumerate(zip(states, forces)):
+        x = as_tensor(x, f"states[{k}]", 2)
+        u = as_tensor(u, f"forces[{k}]", 1)
+        if x.shape[1] != 4 or x.shape[0] != u.shape[0] + 1:
+            raise ValueError(f"states[{k}], forces[{k}]: expected shapes (T+1, 4) and (T,), "
+                             f"got {tuple(x.shape)} and {tuple(u.shape)}")
+        inputs.append(model_inputs(x[:-1], u))
+        targets.append(x[1:, 2:] - x[:-1, 2:])
+    return torch.cat(inputs), torch.cat(targets)
+
+
+class SpeedIntegrationModel:
+    """GP model of the cart-pole's one-step transition with speed integration (5.9).
+
+    kernel: "rbf+mpk" (5.10) or "rbf"; mpk_degree: the MPK's degree; period: T_s [s];
+    device: where the GP lives. Learned: ``gp_`` (an ExactGP with one output a velocity).
+    """
+
+    def __init__(self, kernel: str = "rbf+mpk", mpk_degree: int = 2, period: float = 0.1,
+                 device: torch.device | str | None = None):
+        if kernel not in KERNELS:
+            raise ValueError(f"kernel: expected one of {KERNELS}, got {kernel!r}")
+        if not period > 0:
+            raise ValueError(f"period: expected > 0 s, got {period}")
+        self.kernel, self.mpk_degree, self.period, self.device = kernel, mpk_degree, period, device
+        self.gp_: ExactGP | None = None
+
+    def fit(self, states: Sequence, forces: Sequence, seed: int = 0, max_iter: int = 200
+            ) -> "SpeedIntegrationModel":
+        """Trains the GPs by marginal likelihood (L-BFGS) on all the trials given."""
+        inputs, targets = training_set(states, forces)
+        kernel = make_kernel(self.kernel, inputs, targets, self.mpk_degree)
+        self.gp_ = ExactGP(kernel, noise_std=NOISE_STD, device=self.device)
+        self.gp_.fit(inputs, targets, optimizer="lbfgs", seed=seed, max_iter=max_iter)
+        return self
+
+    def velocity_change(self, states: torch.Tensor, forces: torch.Tensor
+                        ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Mean and variance of Δq̇ (M, 2) at states (M, 4) and forces (M,); differentiable."""
+        self._check_fitted()
+        return self.gp_.posterior(model_inputs(states, forces))
+
+    def step(self, states: torch.Tensor, forces: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+        """Next states (M, 4): Δq̇ = mean + std · noise (reparameterisation, noise (M, 2)
+        standard normal), then (5.9)."""
+        mean, variance = self.velocity_change(states, forces)
+        delta = mean + variance.clamp_min(1e-12).sqrt() * noise
+        positions = states[:, :2] + self.period * (states[:, 2:] + 0.5 * delta)
+        return torch.cat([positions, states[:, 2:] + delta], dim=-1)
+
+    def predict(self, states, forces):
+        """Mean (M, 4) of the next state and the variance (M, 2) of Δq̇, numpy in → numpy out."""
+        x = as_tensor(states, "states", 2, device=self.device)
+        u = as_tensor(forces, "forces", 1, device=self.device)
+        if x.shape[1] != 4 or u.shape[0] != x.shape[0]:
+            raise ValueError(f"states, forces: expected shapes (M, 4) and (M,), "
+                             f"got {tuple(x.shape)} and {tuple(u.shape)}")
+        with torch.no_grad():
+            mean = self.step(x, u, torch.zeros(x.shape[0], 2, dtype=DEFAULT_DTYPE, device=x.device))
+            variance = self.velocity_change(x, u)[1]
+        return like_input(mean, states), like_input(variance, states)
+
+    def save(self, path: str | Path) -> None:
+        """Writes the GPs (ExactGP.save: tensors + JSON, loadable with weights_only=True)."""
+        self._check_fitted()
+        self.gp_.save(path)
+
+    @classmethod
+    def load(cls, path: str | Path, kernel: str, mpk_degree: int = 2, period: float = 0.1,
+             device: torch.device | str | None = None) -> "SpeedIntegrationModel":
+        model = cls(kernel, mpk_degree, period, device)
+        model.gp_ = ExactGP.load(path, device=device)
+        return model
+
+    def _check_fitted(self) -> None:
+        if self.gp_ is None:
+            raise ValueError("this SpeedIntegrationModel is not fitted yet: call fit(states, forces)")

@@ -1,0 +1,118 @@
+"""Policy optimisation on the GP model (the inner loop of Algorithm 1): Adam on Ĵ (5.8)."""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import torch
+from tqdm import tqdm
+
+from robogp.models.arrays import DEFAULT_DTYPE
+from robogp.models.mcpilco.cost import ANGLE_LENGTH_SCALE, CART_LENGTH_SCALE, expected_cost
+from robogp.models.mcpilco.dynamics import SpeedIntegrationModel
+from robogp.models.mcpilco.policy import RBFPolicy
+from robogp.models.mcpilco.rollout import initial_particles, rollout
+
+
+@dataclass(frozen=True)
+class RolloutSetup:
+    """What a rollout needs besides the model and the policy.
+
+    initial_mean, initial_std: of x0 [m, rad, m/s, rad/s]; particles: M; horizon: steps;
+    l1 [m], l2 [rad]: the cost's length scales; device: of the particles.
+    """
+
+    initial_mean: tuple[float, ...]
+    initial_std: tuple[float, ...]
+    particles: int
+    horizon: int
+    l1: float = CART_LENGTH_SCALE
+    l2: float = ANGLE_LENGTH_SCALE
+    device: str | None = None
+
+
+@dataclass
+class OptimisationLog:
+    """Ĵ before each step, each step's wall time [s], the total [s], policy re-initialisations."""
+
+    costs: list[float] = field(default_factory=list)
+    step_seconds: list[float] = field(default_factory=list)
+    total_seconds: float = 0.0
+    resets: int = 0
+
+
+def estimate_cost(model: SpeedIntegrationModel, policy: RBFPolicy, setup: RolloutSetup,
+                  generator: torch.Generator, weight_mask: torch.Tensor | None = None) -> torch.Tensor:
+    """Ĵ(θ) of (5.8) from one batch of M particles (differentiable w.r.t. θ)."""
+    start = initial_particles(setup.initial_mean, setup.initial_std, setup.particles, generator,
+                              setup.device)
+    states, _ = rollout(model, policy, start, setup.horizon, generator, weight_mask)
+    return expected_cost(states, setup.l1, setup.l2)
+
+
+def dropout_mask(units: int, dropout: float, generator: torch.Generator) -> torch.Tensor | None:
+    """A Bernoulli keep-mask over the policy weights divided by the keep probability."""
+    if dropout == 0.0:
+        return None
+    if not 0.0 <= dropout < 1.0:
+        raise ValueError(f"dropout: expected a probability in [0, 1), got {dropout}")
+    keep = torch.rand(units, generator=generator, dtype=DEFAULT_DTYPE) >= dropout
+    return keep.to(DEFAULT_DTYPE) / (1.0 - dropout)
+
+
+def optimise_policy(model: SpeedIntegrationModel, policy: RBFPolicy, setup: RolloutSetup,
+                    steps: int, learning_rate: float, generator: torch.Generator,
+                    dropout: float = 0.0, progress: bool = False) -> OptimisationLog:
+    """`steps` Adam updates of the policy on fresh particles each step; returns the log.
+
+    A non-finite Ĵ is drawn again with new particles; if that fails too, the policy is
+    re-initialised from `generator` (both with a warning) and the step is skipped.
+    """
+    log = OptimisationLog()
+    optimiser = torch.optim.Adam(policy.parameters(), lr=learning_rate)
+    start = time.perf_counter()
+    for _ in tqdm(range(steps), desc="policy", disable=not progress, leave=False):
+        tic = time.perf_counter()
+        mask = dropout_mask(policy.units, dropout, generator)
+        cost = _finite_cost(model, policy, setup, generator, mask)
+        if cost is None:
+            warnings.warn("the particle rollout stayed non-finite: re-initialising the policy",
+                          RuntimeWarning)
+            policy.reset_parameters(generator)
+            optimiser = torch.optim.Adam(policy.parameters(), lr=learning_rate)
+            log.resets += 1
+            continue
+        optimiser.zero_grad()
+        cost.backward()
+        optimiser.step()
+        log.costs.append(cost.item())
+        log.step_seconds.append(time.perf_counter() - tic)
+    log.total_seconds = time.perf_counter() - start
+    return log
+
+
+def _finite_cost(model, policy, setup, generator, mask) -> torch.Tensor | None:
+    cost = estimate_cost(model, policy, setup, generator, mask)
+    if torch.isfinite(cost):
+        return cost
+    warnings.warn("non-finite particle rollout: drawing the particles again", RuntimeWarning)
+    cost = estimate_cost(model, policy, setup, generator, mask)
+    return cost if torch.isfinite(cost) else None
+
+
+def time_optimisation_step(model: SpeedIntegrationModel, policy: RBFPolicy, setup: RolloutSetup,
+                           repeats: int = 10, seed: int = 0) -> list[float]:
+    """Wall times [s] of `repeats` optimisation steps (rollout, backward, Adam) on one
+    thread, on a copy of the policy; torch's thread count is restored afterwards."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        copy = RBFPolicy(policy.units, policy.force_limit)
+        copy.load_state_dict(policy.state_dict())
+        log = optimise_policy(model, copy, setup, repeats + 1, 1e-3,
+                              torch.Generator().manual_seed(int(seed)))
+    finally:
+        torch.set_num_threads(threads)
+    return log.step_seconds[1:]

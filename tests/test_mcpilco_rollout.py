@@ -1,0 +1,146 @@
+"""Particle rollouts and policy optimisation: shapes, batching over particles, the
+reparameterised gradient against finite differences, the saturated policy, NaN handling."""
+
+import warnings
+
+import numpy as np
+import pytest
+import torch
+
+from robogp.models.mcpilco import (RBFPolicy, RolloutSetup, SpeedIntegrationModel, estimate_cost,
+                                   optimise_policy, rollout)
+from robogp.models.mcpilco.optimise import dropout_mask
+
+SETUP = RolloutSetup((0.0, 0.0, 0.0, 0.0), (0.05, 0.05, 0.05, 0.05), particles=4, horizon=3)
+
+
+@pytest.fixture(scope="module")
+def model():
+    """A GP model fitted on a short random-force trial of a pendulum-like system, measured
+    with noise (so that the posterior variance is well above rounding)."""
+    rng = np.random.default_rng(0)
+    x, u = [np.zeros(4)], rng.uniform(-10, 10, 20)
+    for k in range(20):
+        q, v = x[-1][:2], x[-1][2:]
+        delta = np.array([0.1 * u[k] - 0.01 * v[0], -1.0 * np.sin(q[1]) - 0.1 * u[k] * np.cos(q[1])])
+        x.append(np.concatenate([q + 0.1 * (v + 0.5 * delta), v + delta]))
+    measured = np.array(x) + rng.normal(0.0, 0.05, (21, 4))
+    return SpeedIntegrationModel("rbf+mpk", mpk_degree=1).fit([measured], [u], max_iter=30)
+
+
+def _generator(seed=0):
+    return torch.Generator().manual_seed(seed)
+
+
+def test_rollout_shapes_and_the_first_state_is_the_start(model):
+    start = torch.zeros(6, 4, dtype=torch.float64)
+    states, forces = rollout(model, RBFPolicy(units=5), start, 7, _generator())
+    assert states.shape == (8, 6, 4) and forces.shape == (7, 6)
+    assert torch.equal(states[0], start) and torch.isfinite(states).all()
+
+
+def test_batched_particles_equal_particles_rolled_out_one_by_one(model):
+    policy = RBFPolicy(units=5, seed=2)
+    start = torch.randn(50, 4, generator=_generator(1), dtype=torch.float64) * 0.3
+    states, _ = rollout(model, policy, start, 5, _generator(3))
+    noise = torch.randn(5, 50, 2, generator=_generator(3), dtype=torch.float64)   # the same draws
+    for m in (0, 17, 49):
+        x = start[m:m + 1]
+        for t in range(5):
+            x = model.step(x, policy(x), noise[t, m:m + 1])
+        torch.testing.assert_close(x[0], states[-1, m], rtol=1e-10, atol=1e-12)
+
+
+def test_one_particle_and_fifty_share_the_noise_free_mean(model):
+    policy = RBFPolicy(units=5, seed=4)
+    setup = RolloutSetup((0.1, 0.2, 0.0, 0.0), (0.0,) * 4, particles=1, horizon=4)
+    one = estimate_cost(model, policy, setup, _generator(0))
+    many = estimate_cost(model, policy, RolloutSetup(setup.initial_mean, (0.0,) * 4, 50, 4), _generator(0))
+    # the model's spread is what differs: same start, so the costs agree to its uncertainty
+    assert abs(one.item() - many.item()) < 0.5
+    assert torch.isfinite(one) and torch.isfinite(many)
+
+
+def test_expected_cost_gradient_matches_finite_differences(model):
+    policy = RBFPolicy(units=3, seed=5)
+    with torch.no_grad():
+        policy.weights.mul_(10.0)                       # forces well inside the tanh's slope
+    cost = estimate_cost(model, policy, SETUP, _generator(7))
+    cost.backward()
+    for parameter in (policy.weights, policy.centers, policy.raw_lengthscales):
+        assert torch.isfinite(parameter.grad).all()
+    flat = [(policy.weights, (1,)), (policy.centers, (0, 3)), (policy.raw_lengthscales, (2,))]
+    for parameter, index in flat:
+        h, original = 1e-6, parameter[index].item()
+        values = []
+        for sign in (1.0, -1.0):
+            with torch.no_grad():
+                parameter[index] = original + sign * h
+                values.append(float(estimate_cost(model, policy, SETUP, _generator(7))))
+        with torch.no_grad():
+            parameter[index] = original
+        finite_difference = (values[0] - values[1]) / (2 * h)
+        assert float(parameter.grad[index]) == pytest.approx(finite_difference, rel=1e-4, abs=1e-8)
+
+
+def test_policy_saturates_at_the_force_limit():
+    policy = RBFPolicy(units=10, seed=0)
+    states = torch.randn(200, 4, generator=_generator(2), dtype=torch.float64) * 3
+    with torch.no_grad():
+        policy.weights.fill_(1e3)
+        assert torch.allclose(policy(states).max(), torch.tensor(10.0, dtype=torch.float64), atol=1e-6)
+        policy.weights.fill_(-1e3)
+        assert policy(states).min() >= -10.0
+        policy.weights.copy_(torch.randn(10, generator=_generator(3), dtype=torch.float64) * 50)
+        assert policy(states).abs().max() <= 10.0
+    assert policy.force(np.zeros(4)) == pytest.approx(float(policy(torch.zeros(4, dtype=torch.float64))))
+
+
+def test_policy_force_rejects_a_wrong_width_and_nan():
+    policy = RBFPolicy(units=4)
+    with pytest.raises(ValueError, match=r"shape \(4,\)"):
+        policy.force(np.zeros(5))
+    with pytest.raises(ValueError, match="finite"):
+        policy.force([0.0, np.nan, 0.0, 0.0])
+    with pytest.raises(ValueError, match="units"):
+        RBFPolicy(units=0)
+
+
+def test_dropout_mask_keeps_the_expected_weight_and_is_seeded():
+    mask = dropout_mask(10000, 0.25, _generator(0))
+    assert set(np.unique(mask.numpy())) == {0.0, 1 / 0.75}
+    assert float(mask.mean()) == pytest.approx(1.0, abs=0.03)
+    assert torch.equal(mask, dropout_mask(10000, 0.25, _generator(0)))
+    assert dropout_mask(10, 0.0, _generator(0)) is None
+    with pytest.raises(ValueError, match="dropout"):
+        dropout_mask(10, 1.0, _generator(0))
+
+
+def test_optimisation_lowers_the_expected_cost(model):
+    policy = RBFPolicy(units=10, seed=1)
+    setup = RolloutSetup((0.0,) * 4, (0.01,) * 4, particles=10, horizon=8)
+    before = float(estimate_cost(model, policy, setup, _generator(9)))
+    log = optimise_policy(model, policy, setup, 30, 0.05, _generator(1), dropout=0.1)
+    after = float(estimate_cost(model, policy, setup, _generator(9)))
+    assert len(log.costs) == len(log.step_seconds) == 30 and log.resets == 0
+    assert after < before
+
+
+class _NaNModel:
+    """A model whose every prediction is NaN."""
+
+    def step(self, states, forces, noise):
+        return states * float("nan") + forces[:, None]
+
+
+def test_a_nan_rollout_is_redrawn_then_the_policy_reinitialised_with_warnings():
+    policy = RBFPolicy(units=4, seed=0)
+    before = policy.centers.detach().clone()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        log = optimise_policy(_NaNModel(), policy, SETUP, 1, 0.01, _generator(0))
+    messages = [str(w.message) for w in caught]
+    assert any("drawing the particles again" in m for m in messages)
+    assert any("re-initialising the policy" in m for m in messages)
+    assert log.resets == 1 and log.costs == []
+    assert not torch.equal(before, policy.centers)
