@@ -1,0 +1,97 @@
+"""The MC-PILCO loop (Algorithm 1): checkpoints after each trial read back with
+weights_only=True, a resumed run equals an uninterrupted one, clear errors, and an
+end-to-end smoke run on the Drake cart-pole."""
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+
+from robogp.diagrams.mcpilco_cartpole import CartPoleTrialConfig, run_cartpole_trial
+from robogp.models.mcpilco import (MCPilcoConfig, Trial, exploration_forces, latest_checkpoint,
+                                   load_checkpoint, run_mcpilco)
+
+TINY = MCPilcoConfig(trial_duration=1.0, trials=2, particles=5, policy_units=6, gp_max_iter=15,
+                     steps=3, steps_increment=2, mpk_degree=1, seed=3)
+
+
+def _pendulum_system(trial, policy):
+    """A cheap stand-in for the real system: a damped pendulum on a cart, Euler at 10 ms."""
+    rng = np.random.default_rng(trial)
+    x = rng.normal(0.0, 0.05, 4)
+    forces = exploration_forces(TINY.horizon, 10.0, trial) if policy is None else None
+    states, applied = [x], []
+    for k in range(TINY.horizon):
+        u = forces[k] if policy is None else policy.force(states[-1])
+        for _ in range(10):
+            acc = np.array([u - 0.1 * x[2], -9.8 * np.sin(x[1]) - u * np.cos(x[1])])
+            x = np.concatenate([x[:2] + 0.01 * x[2:], x[2:] + 0.01 * acc])
+        states.append(x)
+        applied.append(u)
+    return Trial(np.array(states), np.array(applied))
+
+
+def test_checkpoints_round_trip_with_weights_only(tmp_path):
+    result = run_mcpilco(TINY, _pendulum_system, tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "trial_00.pt", "trial_01.pt", "trial_01_model.pt", "trial_02.pt", "trial_02_model.pt"]
+    blob = torch.load(tmp_path / "trial_02.pt", weights_only=True)
+    assert json.loads(blob["meta"])["config"]["seed"] == 3
+    torch.load(tmp_path / "trial_02_model.pt", weights_only=True)
+    loaded = load_checkpoint(latest_checkpoint(tmp_path))
+    assert loaded.config == TINY and len(loaded.trials) == 3 and len(loaded.logs) == 2
+    for name, value in result.policy.state_dict().items():
+        torch.testing.assert_close(loaded.policy.state_dict()[name], value)
+    np.testing.assert_array_equal(loaded.trials[1].states, result.trials[1].states)
+    x = torch.zeros(3, 4, dtype=torch.float64)
+    u = torch.zeros(3, dtype=torch.float64)
+    torch.testing.assert_close(loaded.model.velocity_change(x, u), result.model.velocity_change(x, u))
+    assert [len(log.costs) for log in loaded.logs] == [3, 5]          # steps grow over trials
+
+
+def test_a_resumed_run_continues_to_the_same_policy(tmp_path):
+    whole = run_mcpilco(TINY, _pendulum_system, tmp_path / "whole")
+    run_mcpilco(replace(TINY, trials=1), _pendulum_system, tmp_path / "split")
+    with pytest.raises(ValueError, match="trials"):                 # the stored config differs
+        run_mcpilco(TINY, _pendulum_system, tmp_path / "split", resume=True)
+    stored = torch.load(tmp_path / "split" / "trial_01.pt", weights_only=True)
+    meta = json.loads(stored["meta"])
+    meta["config"]["trials"] = 2                                     # extend the plan, then resume
+    stored["meta"] = json.dumps(meta)
+    torch.save(stored, tmp_path / "split" / "trial_01.pt")
+    calls = []
+    resumed = run_mcpilco(TINY, lambda k, p: calls.append(k) or _pendulum_system(k, p),
+                          tmp_path / "split", resume=True)
+    assert calls == [2]
+    for name, value in whole.policy.state_dict().items():
+        torch.testing.assert_close(resumed.policy.state_dict()[name], value)
+
+
+def test_missing_checkpoints_are_clear_errors(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no trial_KK.pt"):
+        run_mcpilco(TINY, _pendulum_system, tmp_path, resume=True)
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        load_checkpoint(tmp_path / "trial_07.pt")
+    with pytest.raises(ValueError, match="checkpoint_dir"):
+        run_mcpilco(TINY, _pendulum_system, None, resume=True)
+
+
+def test_schedule_lowers_the_learning_rate_and_adds_steps():
+    config = MCPilcoConfig(learning_rate=0.01, learning_rate_decay=0.5, steps=100, steps_increment=50)
+    assert config.schedule(1) == (0.01, 100) and config.schedule(3) == (0.0025, 200)
+    assert config.horizon == 30
+
+
+def test_smoke_exploration_and_one_policy_trial_on_the_drake_cartpole(tmp_path):
+    config = replace(TINY, trials=1, trial_duration=3.0, steps=5)
+
+    def system(trial, policy):
+        return run_cartpole_trial(CartPoleTrialConfig(duration=3.0, seed=trial), policy)
+
+    result = run_mcpilco(config, system, tmp_path)
+    assert [t.states.shape for t in result.trials] == [(31, 4), (31, 4)]
+    assert all(np.isfinite(t.true_states).all() for t in result.trials)
+    assert (tmp_path / "trial_01.pt").is_file() and (tmp_path / "trial_01_model.pt").is_file()
+    assert len(result.logs[0].costs) == 5 and np.isfinite(result.logs[0].costs).all()

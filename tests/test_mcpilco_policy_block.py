@@ -1,0 +1,88 @@
+"""MCPilcoPolicy in isolation (FixValue, forced discrete updates, the docstring's ports)
+and in closed loop on the Drake cart-pole (the "real system" of MC-PILCO)."""
+
+import re
+
+import numpy as np
+import pytest
+import torch
+
+from robogp.diagrams.mcpilco_cartpole import CartPoleTrialConfig, run_cartpole_trial
+from robogp.models.mcpilco import RBFPolicy, exploration_forces
+from robogp.systems.mc_pilco_policy import MCPilcoPolicy
+
+
+def _policy():
+    policy = RBFPolicy(units=8, seed=3)
+    with torch.no_grad():
+        policy.weights.mul_(20.0)                        # forces of a few newtons
+    return policy
+
+
+def _docstring_ports(block_type):
+    text = block_type.__doc__
+    ports = {}
+    for kind in ("input_ports", "output_ports"):
+        section = re.search(rf"{kind}:\n((?:\s+- \w+\n)+)", text).group(1)
+        ports[kind] = re.findall(r"- (\w+)", section)
+    return ports
+
+
+def test_port_names_match_the_pydrake_system_docstring():
+    block = MCPilcoPolicy(_policy())
+    ports = _docstring_ports(MCPilcoPolicy)
+    assert [block.get_input_port(i).get_name() for i in range(block.num_input_ports())] == ports["input_ports"]
+    assert [block.get_output_port(i).get_name() for i in range(block.num_output_ports())] == ports["output_ports"]
+    assert "name: MCPilcoPolicy" in MCPilcoPolicy.__doc__
+
+
+def test_update_outputs_the_policy_force_and_flags_nan_holding_the_force():
+    policy = _policy()
+    block = MCPilcoPolicy(policy, period=0.1)
+    context = block.CreateDefaultContext()
+    x = np.array([0.2, 2.5, -0.3, 1.0])
+    block.GetInputPort("state").FixValue(context, x)
+    update = block.EvalUniquePeriodicDiscreteUpdate(context)
+    force = update.get_vector(0).GetAtIndex(0)
+    assert force == pytest.approx(policy.force(x)) and abs(force) > 0.1
+    assert update.get_vector(1).GetAtIndex(0) == 1.0
+    context.SetDiscreteState(update)
+    assert block.GetOutputPort("force").Eval(context)[0] == pytest.approx(force)
+    block.GetInputPort("state").FixValue(context, [0.0, np.nan, 0.0, 0.0])
+    update = block.EvalUniquePeriodicDiscreteUpdate(context)
+    assert update.get_vector(0).GetAtIndex(0) == pytest.approx(force)        # held
+    assert update.get_vector(1).GetAtIndex(0) == 0.0
+
+
+def test_bad_construction_is_named():
+    with pytest.raises(ValueError, match="period"):
+        MCPilcoPolicy(_policy(), period=0.0)
+    with pytest.raises(ValueError, match="state_dim 4"):
+        MCPilcoPolicy(object())
+    block = MCPilcoPolicy(_policy())
+    with pytest.raises(Exception, match="size"):                 # Drake checks the port width
+        block.GetInputPort("state").FixValue(block.CreateDefaultContext(), np.zeros(5))
+
+
+def test_closed_loop_forces_are_the_policy_at_the_measured_states():
+    policy = _policy()
+    config = CartPoleTrialConfig(duration=1.0, seed=4)
+    trial = run_cartpole_trial(config, policy)
+    assert trial.states.shape == (11, 4) and trial.forces.shape == (10,)
+    expected = [policy.force(x) for x in trial.states[:-1]]
+    np.testing.assert_allclose(trial.forces, expected, atol=1e-12)
+    noise = trial.states - trial.true_states
+    assert 0.0 < np.abs(noise).max() < 6 * config.measurement_noise_std
+    assert np.abs(trial.true_states[-1] - trial.true_states[0]).max() > 0.01   # it moved
+
+
+def test_exploration_applies_the_seeded_random_forces_held_each_period():
+    config = CartPoleTrialConfig(duration=0.5, measurement_noise_std=0.0, seed=2)
+    trial = run_cartpole_trial(config)
+    assert trial.forces.shape == (5,) and np.abs(trial.forces).max() <= 10.0
+    np.testing.assert_array_equal(trial.states, trial.true_states)
+    again = run_cartpole_trial(config)
+    np.testing.assert_array_equal(trial.forces, again.forces)
+    # constant force over a step: with the pole at rest the cart accelerates ≈ F / (m_c + m_p)
+    assert np.sign(trial.states[1, 2]) == np.sign(trial.forces[0])
+    assert exploration_forces(5, 10.0, 0).shape == (5,)
