@@ -1,0 +1,66 @@
+"""GP forward kinematics (thesis §2.5) and the kinematic controller (2.24)."""
+
+import numpy as np
+import pytest
+import torch
+
+from robogp.models.kinematics import GPForwardKinematics, KinematicStructure, identify_structure
+from robogp.models.kinematics.control import ControllerConfig, solve_joint_positions
+from robogp.models.robots import random_chain
+
+SEED = 1                    # a chain with both joint types: R R P R R
+
+
+@pytest.fixture(scope="module")
+def model():
+    torch.set_num_threads(1)
+    chain = random_chain(6, SEED)
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-1.0, 1.0, (260, 5))
+    poses = chain.marker_poses(q)
+    structure = identify_structure(poses[:50], q[:50])
+    assert structure.identified and "prismatic" in structure.joint_types, structure
+    last = structure.marker_sequence[-1]
+    fk = GPForwardKinematics(structure, max_iter=80).fit(q[:150], poses[:150, last])
+    return fk, q[200:], poses[200:, last], chain, last
+
+
+def test_fk_matches_true_kinematics_on_held_out_configurations(model):
+    fk, q_test, X_test, _, _ = model
+    X_hat = fk.predict(q_test)
+    assert X_hat.shape == (len(q_test), 4, 4)
+    position_rmse = np.sqrt(np.mean((X_hat[:, :3, 3] - X_test[:, :3, 3]) ** 2))
+    assert position_rmse < 2e-3, position_rmse
+    assert np.abs(X_hat[:, :3, :3] - X_test[:, :3, :3]).max() < 0.02
+    assert np.allclose(X_hat[:, :3, :3] @ np.swapaxes(X_hat[:, :3, :3], 1, 2), np.eye(3), atol=1e-12)
+
+
+def test_fk_jacobian_matches_central_differences(model):
+    fk, q_test, _, _, _ = model
+    q = q_test[:3]
+    jacobian = fk.jacobian(q)
+    step = 1e-3                 # smaller steps meet the round-off of a near-noiseless GP
+    for j in range(q.shape[1]):
+        plus, minus = q.copy(), q.copy()
+        plus[:, j] += step
+        minus[:, j] -= step
+        numeric = (fk.predict(plus)[:, :3, 3] - fk.predict(minus)[:, :3, 3]) / (2 * step)
+        assert np.allclose(jacobian[:, :3, j], numeric, atol=2e-4)
+
+
+def test_fk_rejects_an_unidentified_structure_and_wrong_joint_counts(model):
+    fk, q_test, _, _, _ = model
+    with pytest.raises(ValueError, match="structure"):
+        GPForwardKinematics(KinematicStructure(False, "not identifiable, because test"))
+    with pytest.raises(ValueError, match=r"q: expected .*\(N, 5\)"):
+        fk.predict(q_test[:, :4])
+
+
+def test_controller_reaches_a_nearby_pose_on_the_true_robot(model):
+    fk, q_test, _, chain, last = model
+    q_target = q_test[0] + np.random.default_rng(2).uniform(-0.3, 0.3, 5)
+    X_target = chain.marker_poses(q_target[None])[0, last]
+    start_error = np.linalg.norm(chain.marker_poses(q_test[:1])[0, last, :3, 3] - X_target[:3, 3])
+    q, error, _ = solve_joint_positions(fk, q_test[0], X_target, ControllerConfig(step=0.05, max_iterations=150))
+    reached = chain.marker_poses(q[None])[0, last]
+    assert np.linalg.norm(reached[:3, 3] - X_target[:3, 3]) < min(0.01, start_error / 5)
