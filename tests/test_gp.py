@@ -173,3 +173,16 @@ def test_predicting_before_fitting_or_with_the_wrong_width_is_a_value_error():
         gp.predict(np.zeros((1, 3)))
     with pytest.raises(ValueError, match="optimizer"):
         ExactGP(RBF(2)).fit(X, y, optimizer="sgd")
+
+
+def test_condition_on_keeps_the_trained_hyperparameters_and_uses_the_new_data():
+    X, y = _data(n=60, outputs=2)
+    gp = ExactGP(RBF(2), noise_std=0.2).fit(X[:30], y[:30], max_iter=30)
+    trained = [k.lengthscales.detach().clone() for k in gp.kernels_]
+    gp.condition_on(X, y)
+    assert all(torch.equal(k.lengthscales, t) for k, t in zip(gp.kernels_, trained))
+    reference = ExactGP(gp.kernels_[1], noise_std=float(gp.noise_std_[1])).fit(X, y[:, 1], optimizer=None)
+    Xq = np.random.default_rng(3).uniform(-2, 2, (5, 2))
+    assert np.allclose(gp.predict(Xq, return_var=False)[:, 1], reference.predict(Xq, return_var=False))
+    with pytest.raises(ValueError, match="outputs"):
+        gp.condition_on(X, y[:, 0])

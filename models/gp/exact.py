@@ -87,6 +87,21 @@ class ExactGP:
         self._refresh_cache()
         return self
 
+    def condition_on(self, X, Y) -> "ExactGP":
+        """Keeps the trained hyperparameters and conditions on new data X (N', D), Y (N', P):
+        recomputes L and α without training (e.g. after training on a subset)."""
+        self._check_fitted()
+        state, outputs, width = copy.deepcopy(self.hyper_.state_dict()), self.Y_.shape[1], self.X_.shape[1]
+        x = as_tensor(X, "X", 2, device=self.device, dtype=self.dtype)
+        y = as_tensor(Y, "Y", (1, 2), device=self.device, dtype=self.dtype)
+        if x.shape[1] != width or (1 if y.ndim == 1 else y.shape[1]) != outputs:
+            raise ValueError(f"condition_on: expected X with {width} columns and Y with {outputs} "
+                             f"outputs like the fitted data, got shapes {tuple(x.shape)} and {tuple(y.shape)}")
+        self._set_data(X, Y)
+        self.hyper_.load_state_dict(state)
+        self._refresh_cache()
+        return self
+
     def _set_data(self, X, Y) -> None:
         x = as_tensor(X, "X", 2, device=self.device, dtype=self.dtype)
         y = as_tensor(Y, "Y", (1, 2), device=self.device, dtype=self.dtype)

@@ -1,0 +1,76 @@
+"""The GIP kernel (3.11): its input map (3.8), its Gram matrix against the product of its
+factors written out, positive semi-definiteness, and bad joint types."""
+
+import numpy as np
+import pytest
+import torch
+
+from robogp.models.dynamics import gip_feature_count, gip_features, gip_kernel, velocity_products
+
+SCARA_TYPES = ("revolute", "revolute", "prismatic", "revolute")
+
+
+def _states(n, count=7, seed=0):
+    rng = np.random.default_rng(seed)
+    return [rng.normal(size=(count, n)) for _ in range(3)]
+
+
+def test_features_are_cos_sin_prismatic_velocity_products_and_accelerations():
+    q, qd, qdd = _states(4)
+    x = gip_features(q, qd, qdd, SCARA_TYPES)
+    revolute = [0, 1, 3]
+    assert x.shape == (7, gip_feature_count(SCARA_TYPES)) == (7, 2 * 3 + 1 + 10 + 4)
+    assert np.allclose(x[:, :3], np.cos(q[:, revolute])) and np.allclose(x[:, 3:6], np.sin(q[:, revolute]))
+    assert np.allclose(x[:, 6], q[:, 2]) and np.allclose(x[:, -4:], qdd)
+    products = [qd[:, i] * qd[:, j] for i in range(4) for j in range(i, 4)]
+    assert np.allclose(x[:, 7:17], np.stack(products, axis=1))
+    assert np.allclose(velocity_products(torch.as_tensor(qd)).numpy(), x[:, 7:17])
+    assert torch.is_tensor(gip_features(*map(torch.as_tensor, (q, qd, qdd)), SCARA_TYPES))
+
+
+def _inhomogeneous_mpk(z1, z2, increments):
+    """Π_p (s_p0 + Σ_k s_pk z1_k z2_k), s the backward cumulative sums of the increments."""
+    weights = np.cumsum(increments[::-1], axis=0)[::-1]
+    value = np.ones((z1.shape[0], z2.shape[0]))
+    for s in weights:
+        value *= s[0] + (z1 * s[1:]) @ z2.T
+    return value
+
+
+def test_gram_equals_the_product_of_its_mpk_factors_written_out():
+    kernel = gip_kernel(SCARA_TYPES)
+    generator = torch.Generator().manual_seed(1)
+    with torch.no_grad():
+        for factor in kernel.kernels:
+            factor.raw_increments.copy_(torch.randn(factor.raw_increments.shape, generator=generator,
+                                                    dtype=torch.float64) * 0.5)
+    x1 = gip_features(*_states(4, 6, 2), SCARA_TYPES)
+    x2 = gip_features(*_states(4, 5, 3), SCARA_TYPES)
+    factors = list(kernel.kernels)
+    assert len(factors) == 3 + 1 + 1 and [f.degree for f in factors] == [2, 2, 2, 2, 1]
+    expected = np.ones((6, 5))
+    columns = [[0, 3], [1, 4], [2, 5], [6], list(range(7, 21))]
+    for factor, cols in zip(factors, columns):
+        increments = factor.increments.detach().numpy()
+        expected *= _inhomogeneous_mpk(x1[:, cols], x2[:, cols], increments)
+    with torch.no_grad():
+        gram = kernel(torch.as_tensor(x1), torch.as_tensor(x2)).numpy()
+        diag = kernel(torch.as_tensor(x1), diag=True).numpy()
+        square = kernel(torch.as_tensor(x1)).numpy()
+    assert np.allclose(gram, expected, rtol=1e-12)
+    assert np.allclose(diag, np.diag(square), rtol=1e-12)
+
+
+def test_gram_is_symmetric_positive_semidefinite():
+    x = gip_features(*_states(6, 40, 4), ["revolute"] * 6)
+    with torch.no_grad():
+        gram = gip_kernel(["revolute"] * 6)(torch.as_tensor(x)).numpy()
+    assert np.allclose(gram, gram.T)
+    eigenvalues = np.linalg.eigvalsh(gram)
+    assert eigenvalues.min() > -1e-10 * eigenvalues.max()
+
+
+@pytest.mark.parametrize("types", [[], ["revolute", "spherical"], ["Revolute"]])
+def test_unknown_joint_types_are_refused(types):
+    with pytest.raises(ValueError, match="joint_types"):
+        gip_kernel(types)
