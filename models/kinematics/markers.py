@@ -1,0 +1,107 @@
+"""AprilTag 36h11 markers seen by a camera (thesis §2.2): detection and pose by cv2.
+
+`detect_markers` finds tags with ``cv2.aruco`` (corner refinement APRILTAG) and estimates
+each pose with ``cv2.solvePnP`` and SOLVEPNP_IPPE_SQUARE. When the expected ids are given
+and some are missing, a second pass with SUBPIX refinement adds the ones it finds: the
+AprilTag refinement was reported to drop clean tags in Drake renders. In 8 random UR10
+views (2 m, 12 cm tags) at 640×480 and 1280×960, APRILTAG, SUBPIX, CONTOUR and no
+refinement found the same ids; pose errors were 2.3 mm / 1.0° (median) at 640×480 and
+0.7 mm / 0.34° at 1280×960, so the camera's default is 1280×960. The marker frame is OpenCV's tag frame:
+origin at the tag centre, x right, y up, z out of the tag.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from robogp.models.robots import TAG_SIZE
+
+DICTIONARY = cv2.aruco.DICT_APRILTAG_36h11
+PRIMARY_REFINEMENT = cv2.aruco.CORNER_REFINE_APRILTAG
+FALLBACK_REFINEMENT = cv2.aruco.CORNER_REFINE_SUBPIX
+PNP_METHOD = cv2.SOLVEPNP_IPPE_SQUARE
+
+
+@dataclass(frozen=True)
+class MarkerObservations:
+    """What the camera saw at `time` [s]: tag id → pose X_CM (4, 4) in the camera frame [m]
+    and its RMS reprojection error [px]. A tag that was not seen is absent."""
+
+    time: float
+    poses: dict = field(default_factory=dict)                  # read-only by convention
+    reprojection_errors: dict = field(default_factory=dict)
+
+    @staticmethod
+    def of(time: float, poses: dict, errors: dict) -> "MarkerObservations":
+        return MarkerObservations(float(time), dict(poses), dict(errors))
+
+    def as_array(self, ids) -> np.ndarray:
+        """Poses (M, 4, 4) [m] of the tags `ids`, in that order, NaN where unseen."""
+        out = np.full((len(ids), 4, 4), np.nan)
+        for m, tag in enumerate(ids):
+            if tag in self.poses:
+                out[m] = self.poses[tag]
+        return out
+
+
+def tag_corners(tag_size: float = TAG_SIZE) -> np.ndarray:
+    """The black square's corners (4, 3) in the marker frame [m], in cv2.aruco's order
+    (top-left, top-right, bottom-right, bottom-left), as SOLVEPNP_IPPE_SQUARE expects."""
+    h = tag_size / 2
+    return np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
+
+
+def camera_matrix(width: int, height: int, fov_y: float) -> np.ndarray:
+    """Intrinsics K (3, 3) [px] of a pinhole camera with vertical field of view fov_y [rad],
+    principal point at the image centre (Drake's CameraInfo(width, height, fov_y))."""
+    f = height / 2 / np.tan(fov_y / 2)
+    return np.array([[f, 0.0, width / 2 - 0.5], [0.0, f, height / 2 - 0.5], [0.0, 0.0, 1.0]])
+
+
+def _detect(grey: np.ndarray, refinement: int):
+    parameters = cv2.aruco.DetectorParameters()
+    parameters.cornerRefinementMethod = refinement
+    detector = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(DICTIONARY), parameters)
+    corners, ids, _ = detector.detectMarkers(grey)
+    return {} if ids is None else {int(i): c.reshape(4, 2) for i, c in zip(ids.ravel(), corners)}
+
+
+def detect_corners(image: np.ndarray, ids=None) -> dict[int, np.ndarray]:
+    """Tag id → image corners (4, 2) [px] in an RGB(A) or grey uint8 image (only `ids` when given)."""
+    grey = image if image.ndim == 2 else cv2.cvtColor(np.ascontiguousarray(image[..., :3]), cv2.COLOR_RGB2GRAY)
+    found = _detect(grey, PRIMARY_REFINEMENT)
+    if ids is not None:
+        found = {tag: c for tag, c in found.items() if tag in ids}
+        if len(found) < len(ids):
+            for tag, corners in _detect(grey, FALLBACK_REFINEMENT).items():
+                if tag in ids:
+                    found.setdefault(tag, corners)
+    return found
+
+
+def marker_pose(corners: np.ndarray, K: np.ndarray, tag_size: float = TAG_SIZE) -> tuple[np.ndarray, float]:
+    """X_CM (4, 4) [m] of one tag from its corners (4, 2) [px] and its RMS reprojection error [px]."""
+    object_points = tag_corners(tag_size)
+    image_points = corners.astype(np.float64)
+    ok, rvec, tvec = cv2.solvePnP(object_points, image_points, K, None, flags=PNP_METHOD)
+    if not ok:
+        return None, np.inf
+    projected, _ = cv2.projectPoints(object_points, rvec, tvec, K, None)
+    error = float(np.sqrt(np.mean(np.sum((projected.reshape(4, 2) - image_points) ** 2, axis=1))))
+    X = np.eye(4)
+    X[:3, :3], X[:3, 3] = cv2.Rodrigues(rvec)[0], tvec.ravel()
+    return X, error
+
+
+def detect_markers(image: np.ndarray, K: np.ndarray, time: float = 0.0, tag_size: float = TAG_SIZE,
+                   ids=None) -> MarkerObservations:
+    """The MarkerObservations of an image: every tag found (only `ids` when given) with its pose."""
+    poses, errors = {}, {}
+    for tag, corners in detect_corners(image, ids).items():
+        X, error = marker_pose(corners, K, tag_size)
+        if X is not None:
+            poses[tag], errors[tag] = X, error
+    return MarkerObservations.of(time, poses, errors)

@@ -1,0 +1,95 @@
+"""MarkerCamera on rendered UR10 images: tag ids and poses against the plant's marker frames."""
+
+import re
+
+import numpy as np
+import pytest
+from pydrake.geometry import (ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera,
+                              MakeRenderEngineVtk, RenderCameraCore, RenderEngineVtkParams)
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.sensors import CameraInfo, ImageRgba8U, RgbdSensor
+from scipy.spatial.transform import Rotation
+
+from robogp.models.kinematics.markers import MarkerObservations, camera_matrix
+from robogp.models.robots import UR10_MARKER_IDS, UR10_Q_REF, ur10_camera_pose, ur10_urdf
+from robogp.systems.marker_camera import MarkerCamera
+
+
+def docstring_ports(system_class):
+    """(input names, output names) listed in the class's ``.. pydrake_system::`` block."""
+    doc = system_class.__doc__
+    block = doc[doc.index(".. pydrake_system::"):]
+    inputs = re.findall(r"^\s+- (\w+)", block.split("input_ports:")[1].split("output_ports:")[0], re.M)
+    outputs = re.findall(r"^\s+- (\w+)", block.split("output_ports:")[1].split("\n\n")[0], re.M)
+    return inputs, outputs
+
+
+def declared_ports(system):
+    inputs = [system.get_input_port(i).get_name() for i in range(system.num_input_ports())]
+    outputs = [system.get_output_port(i).get_name() for i in range(system.num_output_ports())]
+    return inputs, outputs
+
+
+WIDTH, HEIGHT, FOV_Y = 1280, 960, np.deg2rad(45)
+
+
+@pytest.fixture(scope="module")
+def rendered_ur10():
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+    scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams()))
+    Parser(plant).AddModels(str(ur10_urdf()))
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("link_0"))
+    plant.Finalize()
+    core = RenderCameraCore("vtk", CameraInfo(WIDTH, HEIGHT, FOV_Y), ClippingRange(0.1, 10.0), RigidTransform())
+    sensor = builder.AddSystem(RgbdSensor(scene_graph.world_frame_id(), RigidTransform(ur10_camera_pose()),
+                                          ColorRenderCamera(core, False), DepthRenderCamera(core, DepthRange(0.1, 9.9))))
+    builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+    camera = builder.AddSystem(MarkerCamera(camera_matrix(WIDTH, HEIGHT, FOV_Y), period=0.1, ids=UR10_MARKER_IDS))
+    builder.Connect(sensor.color_image_output_port(), camera.get_input_port())
+    return builder.Build(), plant, camera
+
+
+def _observe(rendered_ur10, q):
+    diagram, plant, camera = rendered_ur10
+    context = diagram.CreateDefaultContext()
+    plant.SetPositions(plant.GetMyContextFromRoot(context), q)
+    Simulator(diagram, context).AdvanceTo(0.01)             # the detection at t = 0
+    camera_context = camera.GetMyContextFromRoot(context)
+    observations = camera.get_output_port().Eval(camera_context)
+    X_CW = np.linalg.inv(ur10_camera_pose())
+    truth = {tag: X_CW @ plant.GetFrameByName(f"marker_{tag}").CalcPoseInWorld(plant.GetMyContextFromRoot(context))
+             .GetAsMatrix4() for tag in UR10_MARKER_IDS}
+    return observations, truth
+
+
+def test_ports_match_the_docstring():
+    camera = MarkerCamera(camera_matrix(640, 480, FOV_Y), period=0.1)
+    assert declared_ports(camera) == docstring_ports(MarkerCamera)
+
+
+def test_rendered_tags_are_found_with_millimetre_poses_at_two_metres(rendered_ur10):
+    rng = np.random.default_rng(0)
+    position_errors, angle_errors = [], []
+    for _ in range(4):
+        observations, truth = _observe(rendered_ur10, UR10_Q_REF + rng.uniform(-0.4, 0.4, 6))
+        assert isinstance(observations, MarkerObservations) and len(observations.poses) >= 4
+        for tag, X in observations.poses.items():
+            position_errors.append(np.linalg.norm(X[:3, 3] - truth[tag][:3, 3]))
+            angle_errors.append(np.rad2deg(Rotation.from_matrix(X[:3, :3].T @ truth[tag][:3, :3]).magnitude()))
+            assert observations.reprojection_errors[tag] < 1.0
+    assert np.median(position_errors) < 0.005 and max(position_errors) < 0.02
+    assert np.median(angle_errors) < 0.5
+
+
+def test_an_image_without_tags_reports_no_marker():
+    camera = MarkerCamera(camera_matrix(640, 480, FOV_Y), period=0.1)
+    context = camera.CreateDefaultContext()
+    camera.get_input_port().FixValue(context, ImageRgba8U(640, 480))
+    Simulator(camera, context).AdvanceTo(0.01)
+    observations = camera.get_output_port().Eval(context)
+    assert observations.time == 0.0 and dict(observations.poses) == {}
