@@ -1,0 +1,150 @@
+"""IdealMarkerCamera, StructureIdentifier and GPKinematicController, in isolation and in a short loop."""
+
+import re
+
+import numpy as np
+import pytest
+import torch
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantValueSource, ConstantVectorSource
+
+from robogp.models.kinematics.control import ControllerConfig
+from robogp.models.kinematics.markers import MarkerObservations
+from robogp.models.robots import random_chain
+from robogp.systems.gp_kinematic_controller import GPKinematicController
+from robogp.systems.ideal_marker_camera import IdealMarkerCamera
+from robogp.systems.structure_identifier import StructureIdentifier
+from pydrake.common.value import AbstractValue
+
+CHAIN_SEED = 3                   # a 4-link chain: 3 joints
+
+
+def docstring_ports(system_class):
+    doc = system_class.__doc__
+    block = doc[doc.index(".. pydrake_system::"):]
+    inputs = re.findall(r"^\s+- (\w+)", block.split("input_ports:")[1].split("output_ports:")[0], re.M)
+    outputs = re.findall(r"^\s+- (\w+)", block.split("output_ports:")[1].split("\n\n")[0], re.M)
+    return inputs, outputs
+
+
+def declared_ports(system):
+    return ([system.get_input_port(i).get_name() for i in range(system.num_input_ports())],
+            [system.get_output_port(i).get_name() for i in range(system.num_output_ports())])
+
+
+def chain_plant():
+    chain = random_chain(4, CHAIN_SEED)
+    plant = MultibodyPlant(0.0)
+    chain.add_to(plant)
+    plant.Finalize()
+    return chain, plant
+
+
+@pytest.fixture(scope="module")
+def learned():
+    """A StructureIdentifier fed 60 samples of a random chain, identified and with its FK."""
+    torch.set_num_threads(1)
+    chain = random_chain(4, CHAIN_SEED)
+    q = np.random.default_rng(0).uniform(-1.0, 1.0, (60, 3))
+    poses = chain.marker_poses(q)
+    block = StructureIdentifier(ids=range(4), num_joints=3, period=0.1, identify_period=1e6, fk_samples=60)
+    context = block.CreateDefaultContext()
+    simulator = Simulator(block, context)
+    for t, (X, qt) in enumerate(zip(poses, q)):
+        observations = MarkerObservations.of(0.1 * t, {m: X[m] for m in range(4)}, {m: 0.0 for m in range(4)})
+        block.GetInputPort("marker_poses").FixValue(context, observations)
+        block.GetInputPort("joint_position").FixValue(context, qt)
+        simulator.AdvanceTo(0.1 * t + 0.05)
+    return chain, block, context, q
+
+
+def ideal_camera():
+    plant = chain_plant()[1]
+    return IdealMarkerCamera(plant, {0: plant.GetFrameByName("marker_0")}, np.eye(4), 0.1)
+
+
+@pytest.mark.parametrize("make", [
+    ideal_camera,
+    lambda: StructureIdentifier(range(4), 3, 0.1, 1.0),
+    lambda: GPKinematicController(3, 0.1),
+])
+def test_ports_match_the_docstring(make):
+    system = make()
+    assert declared_ports(system) == docstring_ports(type(system))
+
+
+def test_ideal_camera_reports_plant_marker_poses_with_the_configured_noise():
+    chain, plant = chain_plant()
+    markers = {m: plant.GetFrameByName(f"marker_{m}") for m in range(4)}
+    q = np.array([0.3, -0.2, 0.5])
+    plant_context = plant.CreateDefaultContext()
+    plant.SetPositions(plant_context, chain.chain_positions(q[None])[0])
+    truth = chain.marker_poses(q[None])[0]
+    for std in (0.0, 0.003):
+        camera = IdealMarkerCamera(plant, markers, chain.X_WC, 0.1, position_std=std, rotation_std=std, seed=1)
+        context = camera.CreateDefaultContext()
+        camera.get_input_port().FixValue(context, plant.get_body_poses_output_port().Eval(plant_context))
+        Simulator(camera, context).AdvanceTo(0.01)
+        observations = camera.get_output_port().Eval(context)
+        errors = [np.linalg.norm(observations.poses[m][:3, 3] - truth[m][:3, 3]) for m in range(4)]
+        assert (max(errors) < 1e-9) if std == 0 else (1e-4 < np.mean(errors) < 0.02)
+
+
+def test_identifier_converges_to_the_true_structure_and_trains_fk(learned):
+    chain, block, context, q = learned
+    first = block.identify_now(context)
+    assert first.structure.identified and not first.converged and first.num_samples == 60
+    second = block.identify_now(context)
+    assert second.converged
+    s = second.structure
+    assert (s.marker_sequence, s.joint_types, s.joint_signals) == (chain.marker_sequence, chain.joint_types,
+                                                                   chain.joint_signals)
+    fk = block.GetOutputPort("forward_kinematics").Eval(context)
+    q_test = np.random.default_rng(5).uniform(-1.0, 1.0, (20, 3))
+    X_true = chain.marker_poses(q_test)[:, s.marker_sequence[-1]]
+    assert np.sqrt(np.mean((fk.predict(q_test)[:, :3, 3] - X_true[:, :3, 3]) ** 2)) < 0.01
+
+
+def test_controller_follows_q_without_a_model_then_descends_e_p(learned):
+    chain, block, context, _ = learned
+    if block.GetOutputPort("forward_kinematics").Eval(context) is None:
+        block.identify_now(context), block.identify_now(context)
+    fk = block.GetOutputPort("forward_kinematics").Eval(context)
+    last = fk.structure.marker_sequence[-1]
+    q0, q_target = np.array([0.1, 0.2, -0.1]), np.array([0.3, 0.0, 0.1])
+    controller = GPKinematicController(3, 0.1, ControllerConfig(step=0.05))
+    c = controller.CreateDefaultContext()
+    controller.GetInputPort("target_pose").FixValue(c, RigidTransform(chain.marker_poses(q_target[None])[0, last]))
+    controller.GetInputPort("joint_position").FixValue(c, q0)
+    controller.GetInputPort("forward_kinematics").FixValue(c, AbstractValue.Make(None))
+    update = controller.EvalUniquePeriodicDiscreteUpdate(c)
+    assert np.array_equal(update.get_vector(0).CopyToVector(), q0)
+    controller.GetInputPort("forward_kinematics").FixValue(c, AbstractValue.Make(fk))
+    errors = []
+    for _ in range(40):
+        c.SetDiscreteState(controller.EvalUniquePeriodicDiscreteUpdate(c))
+        errors.append(controller.GetOutputPort("error").Eval(c)[0])
+    assert errors[-1] < errors[0] / 3
+    assert np.all(np.diff(errors) <= 1e-12)
+
+
+def test_short_closed_loop_camera_to_identifier():
+    chain, plant = chain_plant()
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(plant)
+    camera = builder.AddSystem(IdealMarkerCamera(plant, {m: plant.GetFrameByName(f"marker_{m}") for m in range(4)},
+                                                 chain.X_WC, 0.1, position_std=1e-3, rotation_std=1e-3))
+    identifier = builder.AddSystem(StructureIdentifier(range(4), 3, 0.1, 1.0, fk_samples=30))
+    q_source = builder.AddSystem(ConstantVectorSource(np.zeros(3)))
+    builder.Connect(plant.get_body_poses_output_port(), camera.get_input_port())
+    builder.Connect(camera.get_output_port(), identifier.GetInputPort("marker_poses"))
+    builder.Connect(q_source.get_output_port(), identifier.GetInputPort("joint_position"))
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    Simulator(diagram, context).AdvanceTo(1.05)
+    estimate = identifier.GetOutputPort("kinematic_structure").Eval(identifier.GetMyContextFromRoot(context))
+    assert estimate.num_samples == 9            # samples 0.1 … 0.9: each sees the camera one period late
+    assert not estimate.structure.identified and "distinct configurations" in estimate.structure.reason
