@@ -113,12 +113,18 @@ class RobotHandles:
     scene_graph: SceneGraph | None
     visualizer: MeshcatVisualizer | None
     meshcat: Meshcat | None
+    feedforward: System | None = None
 
 
 def build_robot_diagram(spec: RobotSpec, config: RobotDiagramConfig,
-                        meshcat: Meshcat | None = None, trajectory=None
+                        meshcat: Meshcat | None = None, trajectory=None, feedforward=None
                         ) -> tuple[Diagram, MultibodyPlant, RobotHandles]:
-    """The closed loop of `spec` under `config`; `trajectory` overrides the configured one."""
+    """The closed loop of `spec` under `config`; `trajectory` overrides the configured one.
+
+    feedforward: a System with inputs desired_state (2n) and desired_acceleration (n) and
+    a first output torque (n) [N·m], added to the controller's torque (e.g.
+    GPInverseDynamicsFeedforward on top of PD).
+    """
     _check_config(config)
     if config.friction and spec.friction is None:
         raise ValueError(f"config.friction: {spec.name} has no friction model; expected False")
@@ -156,7 +162,8 @@ def build_robot_diagram(spec: RobotSpec, config: RobotDiagramConfig,
     to_current = builder.AddSystem(MatrixGain(np.diag(1.0 / k_eq)))
     limit = builder.AddSystem(Saturation(-drive.current_limit, drive.current_limit))
     to_torque = builder.AddSystem(MatrixGain(np.diag(k_eq)))
-    builder.Connect(controller.get_output_port(0), to_current.get_input_port())
+    builder.Connect(_add_feedforward(builder, controller, feedforward, split, n),
+                    to_current.get_input_port())
     builder.Connect(to_current.get_output_port(), limit.get_input_port())
     builder.Connect(limit.get_output_port(), to_torque.get_input_port())
     friction = None
@@ -187,10 +194,23 @@ def build_robot_diagram(spec: RobotSpec, config: RobotDiagramConfig,
         commanded_current_logger=log(to_current.get_output_port()),
         motor_current_logger=log(limit.get_output_port()),
         friction_logger=None if friction is None else log(friction.get_output_port()),
-        scene_graph=scene_graph, visualizer=visualizer, meshcat=meshcat)
+        scene_graph=scene_graph, visualizer=visualizer, meshcat=meshcat, feedforward=feedforward)
     diagram = builder.Build()
     diagram.set_name(f"{spec.name}_diagram")
     return diagram, plant, handles
+
+
+def _add_feedforward(builder, controller, feedforward, split, n: int):
+    """The controller's torque port, or (with `feedforward`) its sum with the feed-forward."""
+    if feedforward is None:
+        return controller.get_output_port(0)
+    builder.AddSystem(feedforward)
+    builder.Connect(split.get_output_port(0), feedforward.GetInputPort("desired_state"))
+    builder.Connect(split.get_output_port(1), feedforward.GetInputPort("desired_acceleration"))
+    total = builder.AddSystem(Adder(2, n))
+    builder.Connect(controller.get_output_port(0), total.get_input_port(0))
+    builder.Connect(feedforward.get_output_port(0), total.get_input_port(1))
+    return total.get_output_port()
 
 
 def add_model_file(plant: MultibodyPlant, path: Path, base_link: str | None = None) -> None:

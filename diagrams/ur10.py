@@ -40,13 +40,16 @@ class UR10Config(RobotDiagramConfig):
 
 
 def make_ur10_diagram(config: UR10Config | None = None, meshcat: Meshcat | None = None, *,
-                      trajectory=None) -> tuple[Diagram, MultibodyPlant, RobotHandles]:
+                      trajectory=None, feedforward=None
+                      ) -> tuple[Diagram, MultibodyPlant, RobotHandles]:
     """The UR10 under PID (or inverse-dynamics) control following `trajectory` (6 joints).
 
     Without `trajectory`, the one `config.trajectory` names. The base link_0 is welded to
     the world; the markers are drawn only in Meshcat (the plain loop has no geometry).
+    feedforward: a torque System added to the controller's (see `build_robot_diagram`).
     """
-    return build_robot_diagram(UR10_SPEC, config or UR10Config(), meshcat, trajectory)
+    return build_robot_diagram(UR10_SPEC, config or UR10Config(), meshcat, trajectory,
+                               feedforward)
 
 
 def _add_ur10(plant: MultibodyPlant, config: UR10Config) -> None:

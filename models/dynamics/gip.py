@@ -12,9 +12,11 @@ from __future__ import annotations
 
 from typing import Sequence
 
+import numpy as np
 import torch
 
 from robogp.models.arrays import DEFAULT_DTYPE, like_input
+from robogp.models.gp import ExactGP
 from robogp.models.kernels import MPK, Kernel, Product
 
 JOINT_TYPES = ("revolute", "prismatic")
@@ -74,3 +76,35 @@ def gip_feature_count(joint_types: Sequence[str]) -> int:
     types = check_joint_types(joint_types)
     n = len(types)
     return n + sum(kind == "revolute" for kind in types) + n * (n + 1) // 2 + n
+
+
+class ProductMPKMean:
+    """The posterior mean Σ_n α_n Π_f k_f(x, x_n) of a fitted zero-mean ExactGP whose
+    kernels are products of inhomogeneous MPKs (GIP), for one query at a time in numpy.
+
+    Precomputes [1, x_n] on each factor's columns and every output's factor weights, so
+    a query is one (N, d_f+1) × (d_f+1, P·p_f) product per factor: O(N Σ_f d_f p_f P).
+    """
+
+    def __init__(self, gp: ExactGP):
+        kernels = gp.kernels_
+        X = gp.X_.detach().cpu().numpy()
+        self._alpha = gp.alpha_.detach().cpu().numpy().T                     # (N, P)
+        self._factors = []
+        for f, factor in enumerate(kernels[0].kernels):
+            columns = list(factor.active)
+            basis = np.hstack([np.ones((X.shape[0], 1)), X[:, columns]])    # (N, d+1)
+            weights = np.stack([k.kernels[f].factor_weights.detach().cpu().numpy() for k in kernels],
+                               axis=1)                                      # (p, P, d+1)
+            self._factors.append((columns, basis, weights))
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """The mean (P,) at one input row x (D,)."""
+        product = self._alpha
+        for columns, basis, weights in self._factors:
+            degree, outputs, width = weights.shape
+            scaled = (weights * np.concatenate([[1.0], x[columns]])).reshape(-1, width)
+            value = basis @ scaled.T                                        # (N, p·P)
+            for s in range(degree):
+                product = product * value[:, s * outputs:(s + 1) * outputs]
+        return product.sum(axis=0)

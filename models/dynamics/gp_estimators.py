@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from robogp.models.dynamics.base import InverseDynamicsEstimator
-from robogp.models.dynamics.gip import check_joint_types, gip_features, gip_kernel
+from robogp.models.dynamics.gip import ProductMPKMean, check_joint_types, gip_features, gip_kernel
 from robogp.models.dynamics.regressor import RigidBodyRegressor
 from robogp.models.gp import ExactGP
 from robogp.models.kernels import RBF, Kernel, Linear
@@ -67,6 +67,21 @@ class GIPInverseDynamics(GPInverseDynamics):
 
     def _designs(self, q, qd, qdd):
         return [gip_features(q, qd, qdd, self.joint_types)]
+
+    def _fit(self, q, qd, qdd, tau):
+        super()._fit(q, qd, qdd, tau)
+        self._mean = ProductMPKMean(self.gps_[0])
+        self._scale, self._offset = self.scale_.numpy(), self.offset_.numpy()
+
+    def predict_torque(self, x, a) -> np.ndarray:
+        """The torque (n,) at one sample, x = [q, q̇] (2n,), a = q̈ (n,), by the numpy
+        posterior mean (`ProductMPKMean`); equals `predict` on that row."""
+        n = self.num_joints
+        x, a = np.asarray(x, dtype=np.float64), np.asarray(a, dtype=np.float64)
+        if not getattr(self, "fitted_", False) or x.shape != (2 * n,) or a.shape != (n,):
+            return super().predict_torque(x, a)                  # raises the usual errors
+        features = gip_features(x[None, :n], x[None, n:], a[None], self.joint_types)[0]
+        return self._mean(features) * self._scale + self._offset
 
     def _kernel(self, design):
         n = self.num_joints

@@ -1,0 +1,56 @@
+"""GPInverseDynamicsFeedforward: feed-forward joint torque from a learned inverse-dynamics model."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from robogp.models.dynamics import InverseDynamicsEstimator
+
+
+class GPInverseDynamicsFeedforward(LeafSystem):
+    """Feed-forward joint torque from a learned inverse-dynamics model.
+
+    .. pydrake_system::
+
+        name: GPInverseDynamicsFeedforward
+        input_ports:
+        - desired_state
+        - desired_acceleration
+        output_ports:
+        - torque
+        - valid
+
+    desired_state (2n: q, v) [rad, rad/s]; desired_acceleration (n) [rad/s²];
+    torque (n) [N·m]; valid (1): 0 until the first update and while the last input was
+    not finite, else 1. Prismatic joints in m, m/s, m/s² and N.
+    Discrete: updates every `period` seconds; holds the last valid torque otherwise.
+    The model is any fitted `robogp.models.dynamics` estimator (GIP or a baseline).
+    """
+
+    def __init__(self, model: InverseDynamicsEstimator, period: float):
+        super().__init__()
+        if not getattr(model, "fitted_", False):
+            raise ValueError(f"model: expected a fitted estimator, got an unfitted "
+                             f"{type(model).__name__} (call fit(q, qd, qdd, tau) first)")
+        if not period > 0:
+            raise ValueError(f"period: expected > 0 s, got {period}")
+        n = model.num_joints
+        self._model = model
+        self._desired_state = self.DeclareVectorInputPort("desired_state", 2 * n)
+        self._desired_acceleration = self.DeclareVectorInputPort("desired_acceleration", n)
+        self._torque_state = self.DeclareDiscreteState(n)
+        self._valid_state = self.DeclareDiscreteState([0.0])
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self.DeclareStateOutputPort("torque", self._torque_state)
+        self.DeclareStateOutputPort("valid", self._valid_state)
+
+    def _update(self, context, discrete_state):
+        x = self._desired_state.Eval(context)
+        a = self._desired_acceleration.Eval(context)
+        if not (np.isfinite(x).all() and np.isfinite(a).all()):
+            discrete_state.get_mutable_vector(self._valid_state).SetAtIndex(0, 0.0)
+            return                                               # torque holds its last value
+        tau = self._model.predict_torque(x, a)                   # the math is in the model
+        discrete_state.get_mutable_vector(self._torque_state).SetFromVector(tau)
+        discrete_state.get_mutable_vector(self._valid_state).SetAtIndex(0, 1.0)

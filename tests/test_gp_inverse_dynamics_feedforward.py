@@ -1,0 +1,82 @@
+"""GPInverseDynamicsFeedforward in isolation (FixValue, forced discrete updates) and in
+the UR10 loop, where GIP feed-forward plus PD tracks better than PD alone."""
+
+import re
+
+import numpy as np
+import pytest
+import torch
+
+from robogp.diagrams.datasets import generate_dataset
+from robogp.diagrams.inverse_dynamics_loop import TrackingConfig, compare_tracking, motor_torque
+from robogp.diagrams.ur10 import UR10Config
+from robogp.models.dynamics import GIPInverseDynamics
+from robogp.systems.gp_inverse_dynamics_feedforward import GPInverseDynamicsFeedforward
+
+SCARA_TYPES = ("revolute", "revolute", "prismatic", "revolute")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def one_torch_thread():
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
+
+
+@pytest.fixture(scope="module")
+def scara_model():
+    data = generate_dataset("scara", 1.0, 0)
+    return GIPInverseDynamics(SCARA_TYPES, max_iter=5).fit(data.q, data.qd, data.qdd, data.tau), data
+
+
+def _update(block, context):
+    update = block.EvalUniquePeriodicDiscreteUpdate(context)
+    return update.get_vector(0).CopyToVector(), update.get_vector(1).CopyToVector()
+
+
+def test_feedforward_outputs_model_torque_and_holds_it_on_nan(scara_model):
+    model, data = scara_model
+    block = GPInverseDynamicsFeedforward(model, period=1.0 / 512)
+    context = block.CreateDefaultContext()
+    x, a = np.concatenate([data.q[10], data.qd[10]]), data.qdd[10]
+    block.GetInputPort("desired_state").FixValue(context, x)
+    block.GetInputPort("desired_acceleration").FixValue(context, a)
+    torque, valid = _update(block, context)
+    assert np.allclose(torque, model.predict_torque(x, a)) and np.abs(torque).max() > 1.0
+    assert valid[0] == 1.0
+    context.SetDiscreteState(0, torque)
+    context.SetDiscreteState(1, valid)
+    bad = x.copy()
+    bad[2] = np.nan
+    block.GetInputPort("desired_state").FixValue(context, bad)
+    held, flag = _update(block, context)
+    assert np.array_equal(held, torque) and flag[0] == 0.0
+    assert np.allclose(block.GetOutputPort("torque").Eval(context), torque)
+
+
+def test_port_names_match_the_docstring_block(scara_model):
+    block = GPInverseDynamicsFeedforward(scara_model[0], period=0.002)
+    doc = GPInverseDynamicsFeedforward.__doc__
+    inputs = re.search(r"input_ports:\n((?:\s+- \w+\n)+)", doc).group(1).split()
+    outputs = re.search(r"output_ports:\n((?:\s+- \w+\n)+)", doc).group(1).split()
+    assert [block.get_input_port(i).get_name() for i in range(block.num_input_ports())] == inputs[1::2]
+    assert [block.get_output_port(i).get_name() for i in range(block.num_output_ports())] == outputs[1::2]
+    assert block.GetOutputPort("torque").size() == 4 and block.GetOutputPort("valid").size() == 1
+
+
+def test_an_unfitted_model_or_a_bad_period_is_refused(scara_model):
+    with pytest.raises(ValueError, match="fitted"):
+        GPInverseDynamicsFeedforward(GIPInverseDynamics(SCARA_TYPES), period=0.002)
+    with pytest.raises(ValueError, match="period"):
+        GPInverseDynamicsFeedforward(scara_model[0], period=0.0)
+
+
+def test_gip_feedforward_plus_pd_tracks_the_ur10_better_than_pd_alone():
+    config = UR10Config(friction=False, ki=[0.0] * 6)
+    data = generate_dataset("ur10", 8.0, 11, config=config)
+    rows = slice(0, data.num_samples, 4)
+    model = GIPInverseDynamics(["revolute"] * 6, max_iter=20).fit(
+        data.q[rows], data.qd[rows], data.qdd[rows], motor_torque(data)[rows])
+    result = compare_tracking({"gip": model}, TrackingConfig(duration=1.0, friction=False, seed=11))
+    assert result["gip_pd"]["rmse_rad"] < 0.5 * result["pd"]["rmse_rad"]
