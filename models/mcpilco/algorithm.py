@@ -119,8 +119,8 @@ def run_mcpilco(config: MCPilcoConfig, system: RealSystem, checkpoint_dir: str |
         result = load_checkpoint(latest_checkpoint(checkpoint_dir))
         _check_same_config(result.config, config)
     else:
-        result = MCPilcoResult(config, [], [], RBFPolicy(config.policy_units, config.force_limit,
-                                                          config.seed), None)
+        policy = RBFPolicy(config.policy_units, config.force_limit, config.seed).to(config.device)
+        result = MCPilcoResult(config, [], [], policy, None)
     if not result.trials:
         result.trials.append(system(0, None))
         _save(result, checkpoint_dir)
@@ -158,7 +158,8 @@ def _save(result: MCPilcoResult, checkpoint_dir: str | Path | None) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     meta = {"format": CHECKPOINT_FORMAT, "trial": trial, "config": asdict(result.config),
             "logs": [asdict(log) for log in result.logs]}
-    blob = {"meta": json.dumps(meta), "policy": result.policy.state_dict(),
+    blob = {"meta": json.dumps(meta),
+            "policy": {name: value.cpu() for name, value in result.policy.state_dict().items()},
             "states": [_tensor(t.states) for t in result.trials],
             "forces": [_tensor(t.forces) for t in result.trials],
             "true_states": [_tensor(np.nan if t.true_states is None else t.true_states)
@@ -183,7 +184,7 @@ def load_checkpoint(path: str | Path) -> MCPilcoResult:
     if meta.get("format") != CHECKPOINT_FORMAT:
         raise ValueError(f"{path}: expected checkpoint format {CHECKPOINT_FORMAT}, got {meta.get('format')!r}")
     config = MCPilcoConfig(**meta["config"])
-    policy = RBFPolicy(config.policy_units, config.force_limit, config.seed)
+    policy = RBFPolicy(config.policy_units, config.force_limit, config.seed).to(config.device)
     policy.load_state_dict(blob["policy"])
     trials = [Trial(x.numpy(), u.numpy(), None if z.ndim == 0 else z.numpy())
               for x, u, z in zip(blob["states"], blob["forces"], blob["true_states"])]

@@ -52,14 +52,15 @@ def estimate_cost(model: SpeedIntegrationModel, policy: RBFPolicy, setup: Rollou
     return expected_cost(states, setup.l1, setup.l2)
 
 
-def dropout_mask(units: int, dropout: float, generator: torch.Generator) -> torch.Tensor | None:
+def dropout_mask(units: int, dropout: float, generator: torch.Generator,
+                 device: torch.device | str | None = None) -> torch.Tensor | None:
     """A Bernoulli keep-mask over the policy weights divided by the keep probability."""
     if dropout == 0.0:
         return None
     if not 0.0 <= dropout < 1.0:
         raise ValueError(f"dropout: expected a probability in [0, 1), got {dropout}")
     keep = torch.rand(units, generator=generator, dtype=DEFAULT_DTYPE) >= dropout
-    return keep.to(DEFAULT_DTYPE) / (1.0 - dropout)
+    return keep.to(device=device, dtype=DEFAULT_DTYPE) / (1.0 - dropout)
 
 
 def optimise_policy(model: SpeedIntegrationModel, policy: RBFPolicy, setup: RolloutSetup,
@@ -75,7 +76,7 @@ def optimise_policy(model: SpeedIntegrationModel, policy: RBFPolicy, setup: Roll
     start = time.perf_counter()
     for _ in tqdm(range(steps), desc="policy", disable=not progress, leave=False):
         tic = time.perf_counter()
-        mask = dropout_mask(policy.units, dropout, generator)
+        mask = dropout_mask(policy.units, dropout, generator, policy.weights.device)
         cost = _finite_cost(model, policy, setup, generator, mask)
         if cost is None:
             warnings.warn("the particle rollout stayed non-finite: re-initialising the policy",
@@ -109,7 +110,7 @@ def time_optimisation_step(model: SpeedIntegrationModel, policy: RBFPolicy, setu
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        copy = RBFPolicy(policy.units, policy.force_limit)
+        copy = RBFPolicy(policy.units, policy.force_limit).to(policy.weights.device)
         copy.load_state_dict(policy.state_dict())
         log = optimise_policy(model, copy, setup, repeats + 1, 1e-3,
                               torch.Generator().manual_seed(int(seed)))

@@ -79,4 +79,4 @@ class RBFPolicy(nn.Module):
         if not np.isfinite(x).all():
             raise ValueError(f"state: expected finite values, got {x.tolist()}")
         with torch.no_grad():
-            return float(self(torch.as_tensor(x, dtype=DEFAULT_DTYPE)))
+            return float(self(torch.as_tensor(x, dtype=DEFAULT_DTYPE, device=self.weights.device)))

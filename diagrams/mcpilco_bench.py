@@ -1,0 +1,207 @@
+"""``robogp bench mcpilco``: MC-PILCO's cart-pole swing-up (thesis §5.5, Tables 5.1–5.3,
+Fig. 5.2, 5.3, 5.5).
+
+One Monte Carlo run is one seed: random exploration, then `trials` policy trials of 3 s on
+the Drake cart-pole (measurement noise on), with a checkpoint after each trial. Experience
+is counted as the seconds of data the policy was trained on: trial k's policy is the
+"3k s" one (exploration included, its own trial excluded). Success: upright within 10°
+for the last 1 s. Model study (Fig. 5.5): RBF+MPK and RBF alone fitted on the same 3 s of
+exploration, particles rolled out under the seed's final policy, against that policy's
+real trial; RMSE of the wrapped pole angle over the particles, per time step.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from robogp.diagrams.bench import BenchOptions, BenchReport, Run, run_monte_carlo, torch_threads
+from robogp.diagrams.mcpilco_cartpole import CartPoleTrialConfig, run_cartpole_trial
+from robogp.diagrams.mcpilco_figures import plot_experience, plot_model_study, plot_particles
+from robogp.models.mcpilco import (MCPilcoConfig, SpeedIntegrationModel, initial_particles,
+                                   latest_checkpoint, rollout, run_mcpilco, time_optimisation_step,
+                                   trial_metrics)
+
+PILCO_NOTE = "TorchRL PILCO baseline not run yet (issue 7, optional extra robogp[peers])"
+
+
+@dataclass
+class MCPilcoBenchConfig:
+    """The protocol: `seeds` runs of `learner` on the cart-pole `system` (its seed and
+    initial state are set per trial from the learner's); timing_repeats: optimisation
+    steps timed at M = timing_particles, H = timing_horizon on one thread."""
+
+    seeds: int = 30
+    learner: MCPilcoConfig = field(default_factory=MCPilcoConfig)
+    system: CartPoleTrialConfig = field(default_factory=CartPoleTrialConfig)
+    timing_repeats: int = 20
+    timing_particles: int = 100
+    timing_horizon: int = 30
+
+
+QUICK = MCPilcoBenchConfig(seeds=1, learner=MCPilcoConfig(particles=20, steps=40, steps_increment=20,
+                                                          gp_max_iter=60),
+                           timing_repeats=5)
+
+
+def system_for(learner: MCPilcoConfig, system: CartPoleTrialConfig):
+    """The real system of one seed: trial k on the Drake cart-pole, seeded by (seed, k)."""
+
+    def interact(trial: int, policy):
+        seed = int(np.random.SeedSequence([learner.seed, trial, 7]).generate_state(1)[0])
+        config = replace(system, period=learner.period, duration=learner.trial_duration,
+                         initial_mean=list(learner.initial_mean),
+                         initial_std=list(learner.initial_std), seed=seed)
+        return run_cartpole_trial(config, policy)
+
+    return interact
+
+
+def seed_run(seed: int, config: dict, checkpoints: str, resume: bool, keep_particles: bool) -> dict:
+    """One seed of the protocol; resumes from its checkpoints when asked and they exist.
+    Runs on one torch thread (its tensors are small; seeds run in parallel with --workers)."""
+    torch_threads(1)
+    cfg = _bench_config(config)
+    learner = replace(cfg.learner, seed=seed)
+    folder = Path(checkpoints)
+    resuming = resume and folder.is_dir() and any(folder.glob("trial_[0-9][0-9].pt"))
+    if not resuming:
+        shutil.rmtree(folder, ignore_errors=True)
+    result = run_mcpilco(learner, system_for(learner, cfg.system), folder, resume=resuming)
+    trials = []
+    for k, trial in enumerate(result.trials[1:], start=1):
+        metrics = trial_metrics(trial.true_states, learner.period)
+        log = result.logs[k - 1]
+        trials.append({"experience_s": k * learner.trial_duration, **asdict(metrics),
+                       "opt_s": log.total_seconds, "steps": len(log.costs),
+                       "step_s_median": float(np.median(log.step_seconds)) if log.step_seconds else math.nan,
+                       "cost_first": log.costs[0] if log.costs else math.nan,
+                       "cost_last": float(np.mean(log.costs[-10:])) if log.costs else math.nan,
+                       "resets": log.resets})
+    timing_setup = replace(learner.rollout_setup(cfg.timing_particles), horizon=cfg.timing_horizon)
+    step_times = time_optimisation_step(result.model, result.policy, timing_setup,
+                                        cfg.timing_repeats, seed)
+    study = model_study(result, learner, keep_particles)
+    out = {"seed": seed, "trials": trials, "opt_step_s_median": float(np.median(step_times)),
+           "model_study": study}
+    if keep_particles:
+        out["final_prediction"] = _predicted_particles(result.model, result.policy, learner,
+                                                       result.trials[-1].true_states)
+    return out
+
+
+def model_study(result, learner: MCPilcoConfig, keep_particles: bool) -> dict:
+    """RBF+MPK vs RBF alone from the exploration trial, under the final policy (Fig. 5.5)."""
+    exploration, final = result.trials[0], result.trials[-1]
+    study = {}
+    for kind in ("rbf+mpk", "rbf"):
+        model = SpeedIntegrationModel(kind, learner.mpk_degree, learner.period, learner.device)
+        model.fit([exploration.states], [exploration.forces], seed=learner.seed,
+                  max_iter=learner.gp_max_iter)
+        prediction = _predicted_particles(model, result.policy, learner, final.true_states)
+        rmse = prediction.pop("rmse")
+        study[kind] = {"rmse": rmse, "rmse_mean": float(np.mean(rmse))}
+        if keep_particles:
+            study[kind].update(prediction)
+    return study
+
+
+def _predicted_particles(model, policy, learner: MCPilcoConfig, real: np.ndarray) -> dict:
+    """Particles of the model under `policy` and their angle RMSE [rad] against `real`."""
+    generator = torch.Generator().manual_seed(learner.seed)
+    with torch.no_grad():
+        start = initial_particles(real[0], learner.initial_std, learner.particles, generator)
+        states, _ = rollout(model, policy, start, learner.horizon, generator)
+    states = states.cpu().numpy()
+    error = np.angle(np.exp(1j * (states[:, :, 1] - real[:, None, 1])))
+    rmse = np.sqrt(np.nanmean(error ** 2, axis=1))
+    return {"rmse": rmse.tolist(), "q1": states[:, :, 0].tolist(), "q2": states[:, :, 1].tolist(),
+            "real_q1": real[:, 0].tolist(), "real_q2": real[:, 1].tolist()}
+
+
+def _bench_config(config: dict) -> MCPilcoBenchConfig:
+    return MCPilcoBenchConfig(seeds=config["seeds"], learner=MCPilcoConfig(**config["learner"]),
+                              system=CartPoleTrialConfig(**config["system"]),
+                              timing_repeats=config["timing_repeats"],
+                              timing_particles=config["timing_particles"],
+                              timing_horizon=config["timing_horizon"])
+
+
+def run(options: BenchOptions) -> BenchReport:
+    cfg = QUICK if options.quick else MCPilcoBenchConfig()
+    name = "mcpilco_quick" if options.quick else "mcpilco"
+    out = Path(options.out)
+    config = asdict(cfg)
+    runs = [Run(f"seed{k:03d}", {"seed": k, "config": config,
+                                 "checkpoints": str(out / f"{name}_checkpoints" / f"seed{k:03d}"),
+                                 "resume": options.resume, "keep_particles": k == 0})
+            for k in range(options.seeds or cfg.seeds)]
+    results = run_monte_carlo(runs, seed_run, out / f"{name}_runs", resume=options.resume,
+                              quiet=options.quiet, label="mcpilco", workers=options.workers)
+    metrics = summarise(results, cfg)
+    first = results[runs[0].key]
+    figures = [plot_experience(metrics, out / "mcpilco_experience.png")]
+    if not first["failed"]:
+        figures += [plot_particles(first["final_prediction"], cfg.learner.period,
+                                   out / "mcpilco_particles.png"),
+                    plot_model_study(first["model_study"], cfg.learner.period,
+                                     out / "mcpilco_model_study.png")]
+    return BenchReport(headline=headline(metrics, options), metrics=metrics, config=config,
+                       figures=[str(path) for path in figures])
+
+
+def summarise(results: dict, cfg: MCPilcoBenchConfig) -> dict:
+    """Per experience time: success rate [%], time up [s] and cart distance [m] over seeds
+    (mean and std, as Tables 5.1–5.3); optimisation times; model-study RMSEs."""
+    ok = [r for r in results.values() if not r["failed"]]
+    by_time: dict[str, dict] = {}
+    for result in ok:
+        for trial in result["trials"]:
+            group = by_time.setdefault(f"{trial['experience_s']:g}", {"success": [], "time_up": [],
+                                                                       "cart_distance": []})
+            for key in group:
+                group[key].append(float(trial[key]))
+    experience = {t: {"success_percent": 100.0 * float(np.mean(g["success"])),
+                      **{f"{k}_mean": float(np.mean(g[k])) for k in ("time_up", "cart_distance")},
+                      **{f"{k}_std": float(np.std(g[k])) for k in ("time_up", "cart_distance")},
+                      "seeds": len(g["success"])} for t, g in by_time.items()}
+    rmse = {kind: [r["model_study"][kind]["rmse"] for r in ok] for kind in ("rbf+mpk", "rbf")}
+    return {
+        "experience": experience,
+        "seeds_ok": len(ok),
+        "failed": [{"key": k, "error": r["error"]} for k, r in results.items() if r["failed"]],
+        "opt_step_s_median_per_seed": [r["opt_step_s_median"] for r in ok],
+        "trial_opt_s": [[t["opt_s"] for t in r["trials"]] for r in ok],
+        "cost_first_last": [[(t["cost_first"], t["cost_last"]) for t in r["trials"]] for r in ok],
+        "model_rmse_per_step": {k: np.mean(v, axis=0).tolist() if v else [] for k, v in rmse.items()},
+        "model_rmse_mean": {k: float(np.mean([np.mean(x) for x in v])) if v else math.nan
+                            for k, v in rmse.items()},
+        "pilco": PILCO_NOTE,
+    }
+
+
+def headline(metrics: dict, options: BenchOptions) -> dict:
+    head = {"seeds": metrics["seeds_ok"]}
+    for seconds in (3, 6, 9, 12):
+        group = metrics["experience"].get(f"{seconds:g}", {})
+        head[f"success_{seconds}s"] = group.get("success_percent", math.nan)
+        head[f"time_up_{seconds}s"] = group.get("time_up_mean", math.nan)
+        head[f"cart_distance_{seconds}s"] = group.get("cart_distance_mean", math.nan)
+    for seconds in (3, 6, 9, 12):
+        head[f"pilco_success_{seconds}s"] = math.nan
+    steps = metrics["opt_step_s_median_per_seed"]
+    head["opt_step_s_median"] = float(np.median(steps)) if steps else math.nan
+    trial_times = [t for seed in metrics["trial_opt_s"] for t in seed]
+    head["trial_opt_s_max"] = max(trial_times) if trial_times else math.nan
+    pairs = [pair for seed in metrics["cost_first_last"] for pair in seed]
+    head["cost_fell_fraction"] = float(np.mean([last < first for first, last in pairs])) if pairs else math.nan
+    head["model_rmse_rbf_mpk"] = metrics["model_rmse_mean"]["rbf+mpk"]
+    head["model_rmse_rbf"] = metrics["model_rmse_mean"]["rbf"]
+    head["workers"] = options.workers
+    head["runs_failed"] = len(metrics["failed"])
+    return head

@@ -1,0 +1,74 @@
+"""Figures of the MC-PILCO bench: Fig. 5.2 (time up and cart distance vs experience),
+Fig. 5.3 (predicted particles and the real trajectory), Fig. 5.5 (RBF+MPK vs RBF)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def plot_experience(metrics: dict, path: Path) -> Path:
+    """Mean ± std over seeds of the time up [s] and the cart distance [m] per experience (Fig. 5.2)."""
+    times = sorted(metrics["experience"], key=float)
+    groups = [metrics["experience"][t] for t in times]
+    x = [float(t) for t in times]
+    figure, axes = plt.subplots(2, 1, figsize=(5.5, 5.5), sharex=True)
+    for axis, key, label in zip(axes, ("time_up", "cart_distance"), ("time up [s]", "cart distance [m]")):
+        mean = np.array([g[f"{key}_mean"] for g in groups])
+        std = np.array([g[f"{key}_std"] for g in groups])
+        axis.errorbar(x, mean, yerr=std, marker="o", capsize=4, label="MC-PILCO")
+        axis.set_ylabel(label)
+        axis.grid(alpha=0.3)
+    for xi, group in zip(x, groups):
+        axes[0].annotate(f"{group['success_percent']:.0f}%", (xi, 0.0), textcoords="offset points",
+                         xytext=(0, 4), ha="center", fontsize=8)
+    axes[0].set_title(f"{metrics['seeds_ok']} seeds; labels: success rate", fontsize=9)
+    axes[1].set_xlabel("experience [s]")
+    axes[0].legend(fontsize=8)
+    return _save(figure, path)
+
+
+def plot_particles(prediction: dict, period: float, path: Path) -> Path:
+    """Particles of q1 and q2 predicted by the last model, dots the real trajectory (Fig. 5.3)."""
+    figure, axes = plt.subplots(2, 1, figsize=(6, 5), sharex=True)
+    for axis, key, label in zip(axes, ("q1", "q2"), ("q1 [m]", "q2 [rad]")):
+        _particles(axis, prediction[key], prediction[f"real_{key}"], period, "C0")
+        axis.set_ylabel(label)
+    axes[1].set_xlabel("time [s]")
+    return _save(figure, path)
+
+
+def plot_model_study(study: dict, period: float, path: Path) -> Path:
+    """q2 particles of RBF+MPK and of RBF alone against the real angle, and their RMSE (Fig. 5.5)."""
+    figure, axes = plt.subplots(3, 1, figsize=(6, 7), sharex=True)
+    for axis, (kind, colour) in zip(axes[:2], (("rbf+mpk", "C0"), ("rbf", "C1"))):
+        _particles(axis, study[kind]["q2"], study[kind]["real_q2"], period, colour)
+        axis.set_ylabel(f"q2 [rad], {kind}")
+    for kind, colour in (("rbf+mpk", "C0"), ("rbf", "C1")):
+        rmse = study[kind]["rmse"]
+        axes[2].plot(period * np.arange(len(rmse)), rmse, color=colour, label=kind)
+    axes[2].set_yscale("log")
+    axes[2].set_ylabel("RMSE of q2 [rad]")
+    axes[2].set_xlabel("time [s]")
+    axes[2].legend(fontsize=8)
+    return _save(figure, path)
+
+
+def _particles(axis, particles, real, period: float, colour: str) -> None:
+    values = np.asarray(particles)
+    t = period * np.arange(values.shape[0])
+    axis.plot(t, values, color=colour, alpha=0.15, linewidth=0.8)
+    axis.plot(t, real, "k.", markersize=4)
+    axis.grid(alpha=0.3)
+
+
+def _save(figure, path: Path) -> Path:
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
