@@ -14,13 +14,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.geometry import Meshcat
+from pydrake.geometry import Meshcat, MeshcatVisualizer
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import (Adder, LogVectorOutput, TrajectorySource, VectorLogSink,
                                         ZeroOrderHold)
-from pydrake.geometry import MeshcatVisualizer
 from pydrake.trajectories import PiecewisePolynomial
 
 from robogp.diagrams.cartpole import CARTPOLE_SPEC, CartPoleConfig
