@@ -76,8 +76,9 @@ class ExactGP:
             max_iter: int = 200, lr: float = 0.05) -> "ExactGP":
         """Trains the hyperparameters on X (N, D), Y (N,) or (N, P), then caches L and α.
 
-        optimizer: "lbfgs" (strong-Wolfe line search, `max_iter` iterations), "adam"
-        (`max_iter` steps of rate `lr`) or None (keep the hyperparameters as given);
+        optimizer: "lbfgs" (scipy's L-BFGS-B on the log hyperparameters, at most
+        `max_iter` iterations), "adam" (`max_iter` steps of rate `lr`) or None (keep the
+        hyperparameters as given);
         restarts: extra trainings from randomly perturbed initial values (seeded by
         `seed`); the one with the lowest negative log marginal likelihood is kept.
         """
@@ -174,9 +175,15 @@ class ExactGP:
         with torch.no_grad():
             self.L_, self.jitter_ = robust_cholesky(self.hyper_.gram(self.X_))
             self.alpha_ = cholesky_solve(self.L_, self._residual)
+        self._posterior_cache = None  # (frozen hyperparameters, L⁻¹), built by the first posterior()
+
+    def _posterior_parts(self) -> tuple[_Hyperparameters, torch.Tensor]:
+        """A detached copy of the hyperparameters and L⁻¹ (P, N, N), made once per fit."""
+        if self._posterior_cache is None:
             identity = torch.eye(self.L_.shape[-1], dtype=self.L_.dtype, device=self.L_.device)
-            self._L_inverse = torch.linalg.solve_triangular(self.L_, identity, upper=False)
-        self._frozen_hyper = copy.deepcopy(self.hyper_).requires_grad_(False)
+            inverse = torch.linalg.solve_triangular(self.L_, identity, upper=False)
+            self._posterior_cache = (copy.deepcopy(self.hyper_).requires_grad_(False), inverse)
+        return self._posterior_cache
 
     # --------------------------------------------------------------- prediction
     def predict(self, Xq, return_var: bool = True, include_noise: bool = False):
@@ -212,14 +219,16 @@ class ExactGP:
         """Latent mean and variance at the torch rows xq (Q, D), each (Q, P), for inner loops.
 
         Differentiable w.r.t. xq with the hyperparameters detached (a frozen copy made at
-        fit); the variance k(x, x) − ‖L⁻¹ K(X, x)‖² uses the cached L⁻¹, so a batch is
-        two matrix products, O(N²) per row. Checks nothing: validate xq once, outside.
+        the first call after a fit); the variance k(x, x) − ‖L⁻¹ K(X, x)‖² uses L⁻¹,
+        cached with it, so a batch is two matrix products, O(N²) per row. Checks nothing:
+        validate xq once, outside.
         """
         self._check_fitted()
-        cross = self._frozen_hyper.cross(xq, self.X_)                            # (P, Q, N)
+        frozen, inverse = self._posterior_parts()
+        cross = frozen.cross(xq, self.X_)                                        # (P, Q, N)
         mean = (cross @ self.alpha_[..., None]).squeeze(-1).T + self._prior_mean(xq)
-        projected = cross @ self._L_inverse.transpose(-1, -2)                   # rows L⁻¹ k
-        variance = self._frozen_hyper.prior_var(xq) - (projected ** 2).sum(-1)
+        projected = cross @ inverse.transpose(-1, -2)                            # rows L⁻¹ k
+        variance = frozen.prior_var(xq) - (projected ** 2).sum(-1)
         return mean, variance.T.clamp_min(0.0)
 
     def mean_gradient(self, Xq):
