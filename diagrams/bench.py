@@ -27,6 +27,7 @@ from tqdm import tqdm
 BENCHES: dict[str, str] = {
     "volterra": "robogp.diagrams.volterra_bench:run",
     "sim": "robogp.diagrams.sim_bench:run",
+    "kinematics": "robogp.diagrams.kinematics_bench:run",
     "inverse-dynamics": "robogp.diagrams.inverse_dynamics_bench:run",
     "mcpilco": "robogp.diagrams.mcpilco_bench:run",
 }

@@ -1,6 +1,7 @@
 """Kinematic structure identification (thesis §2.4.1 with the noisy tests of §2.4.3).
 
-`identify_structure` finds the base marker (the one whose pose stays constant) and
+`identify_structure` finds the base marker (the one whose pose stays constant: the
+stillest, within the thresholds) and
 extends the chain one triplet at a time: from the current marker it scores every
 (unused marker, unused joint) triplet and accepts the single one that passes. No
 passing triplet, or more than one, ends with ``identified=False`` and the reason.
@@ -129,15 +130,14 @@ def _unidentifiable(seen: np.ndarray, q: np.ndarray) -> str | None:
 
 
 def _base_marker(poses, seen, xi_t, xi_o) -> tuple[int, str | None]:
-    """The one marker whose pose stays within xi_t [m] and xi_o [1] (std of entries), or a reason."""
-    still = []
-    for m in range(poses.shape[1]):
-        X = poses[seen[:, m], m]
-        if X[:, :3, 3].std(0).max() < xi_t and X[:, :3, :3].reshape(-1, 9).std(0).max() < xi_o:
-            still.append(m)
-    if len(still) != 1:
-        return -1, (f"{len(still)} markers keep a constant pose ({still}); exactly one, the base, should")
-    return still[0], None
+    """The marker that moves least (std of position [m] over xi_t, of rotation entries over
+    xi_o), provided its pose stays within both thresholds; else a reason."""
+    motion = [max(poses[seen[:, m], m, :3, 3].std(0).max() / xi_t,
+                  poses[seen[:, m], m, :3, :3].reshape(-1, 9).std(0).max() / xi_o) for m in range(poses.shape[1])]
+    base = int(np.argmin(motion))
+    if motion[base] >= 1.0:
+        return -1, f"no marker keeps a constant pose (the stillest, marker {base}, moves {motion[base]:.3g} thresholds)"
+    return base, None
 
 
 def _step_failure(markers, passed, scores) -> str:
