@@ -1,0 +1,292 @@
+"""``robogp bench inverse-dynamics``: the experiments of thesis §3.4 and the UR10 loop.
+
+SCARA with model bias (Fig. 3.2): per run k, the data come from the SCARA with
+kinematics perturbed by seed k (`ScaraConfig.kinematics_seed`), 2000 training and 2000
+test samples of 200-sinusoid trajectories, torque noise σ = 0.01 N·m; FE, PP and SP use
+the nominal regressor; nMSE per joint for FE, PP, SP, GIP, RBF, NN. Data efficiency
+(Fig. 3.3): nominal SCARA, 4000 + 4000 samples, GMSE against the training size for NN,
+PP, RBF, GIP. UR10 (with friction): random reaching for training (the GPs on an evenly
+downsampled subset), reaching with another seed plus the 30 cm circle for the test;
+nMSE of K_eq i for PP, SP, GIP, RBF, NN (600 units). Loop: UR10 tracking RMSE of PD,
+GIP + PD, RBF + PD and the true-model InverseDynamicsController. Speed on one thread:
+GIP posterior mean for 6 joints, one NLML with its gradient, N = 4000.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from robogp.diagrams.bench import BenchOptions, BenchReport, Run, run_monte_carlo
+from robogp.diagrams.datasets import generate_dataset
+from robogp.diagrams.inverse_dynamics_figures import plot_gmse_curve, plot_nmse_boxes
+from robogp.diagrams.inverse_dynamics_loop import TrackingConfig, compare_tracking, motor_torque
+from robogp.diagrams.scara import ScaraConfig
+from robogp.diagrams.ur10 import UR10Config
+from robogp.models.datasets import Dataset
+from robogp.models.gp import ExactGP
+from robogp.models.dynamics import (FEInverseDynamics, GIPInverseDynamics, NNInverseDynamics,
+                                    PPInverseDynamics, RBFInverseDynamics, RigidBodyRegressor,
+                                    SPInverseDynamics, gip_features, gmse, nmse)
+from robogp.models.robots import SCARA_NOMINAL, scara_urdf_text, ur10_urdf_text
+
+
+@dataclass(frozen=True)
+class InverseDynamicsBenchConfig:
+    """Sizes in samples (SCARA every 10 ms, UR10 every 8 ms), durations in s."""
+
+    scara_samples: int = 2000
+    scara_runs: int = 20
+    torque_noise_std: float = 0.01                  # N·m
+    efficiency_sizes: tuple[int, ...] = (250, 500, 1000, 2000, 4000)
+    efficiency_test: int = 4000
+    ur10_train_samples: int = 40000
+    ur10_gp_samples: int = 4000
+    ur10_test_samples: int = 22324                  # reaching; the circle is added
+    ur10_waypoint_period: float = 2.0               # s of trajectory per random point
+    ur10_test_circle: bool = True                   # append the 30 cm circle to the test
+    gp_max_iter: int = 200
+    gp_train_samples: int | None = 1000             # hyperparameters on this subset
+    nn_epochs: int = 300
+    nn_hidden: int = 400
+    nn_hidden_ur10: int = 600
+    loop_seconds: float = 10.0
+    loop_train_samples: int = 3000
+    timing_samples: int = 4000
+    seed: int = 0
+
+
+QUICK = InverseDynamicsBenchConfig(
+    scara_samples=300, scara_runs=2, efficiency_sizes=(50, 100, 200), efficiency_test=300,
+    ur10_train_samples=1000, ur10_gp_samples=250, ur10_test_samples=300, ur10_test_circle=False,
+    gp_max_iter=25,
+    gp_train_samples=None, nn_epochs=20, nn_hidden=100, nn_hidden_ur10=100, loop_seconds=2.0,
+    loop_train_samples=750, timing_samples=1000)
+
+
+def _xyz(data: Dataset, rows=slice(None)):
+    return data.q[rows], data.qd[rows], data.qdd[rows]
+
+
+def _scara_estimators(cfg: InverseDynamicsBenchConfig, seed: int, names=None) -> dict:
+    regressor = RigidBodyRegressor(scara_urdf_text(SCARA_NOMINAL))
+    gp = dict(max_iter=cfg.gp_max_iter, train_samples=cfg.gp_train_samples, seed=seed)
+    makers = {
+        "FE": lambda: FEInverseDynamics(regressor),
+        "PP": lambda: PPInverseDynamics(regressor, **gp),
+        "SP": lambda: SPInverseDynamics(regressor, **gp),
+        "GIP": lambda: GIPInverseDynamics(regressor.joint_types, **gp),
+        "RBF": lambda: RBFInverseDynamics(regressor.num_joints, **gp),
+        "NN": lambda: NNInverseDynamics(regressor.num_joints, hidden=cfg.nn_hidden,
+                                        epochs=cfg.nn_epochs, seed=seed),
+    }
+    return {name: makers[name]() for name in (names or makers)}
+
+
+def _scara_data(seconds: float, seed: int, kinematics_seed, noise: float) -> Dataset:
+    config = ScaraConfig(kinematics_seed=kinematics_seed)
+    return generate_dataset("scara", seconds, seed, config=config, torque_noise_std=noise)
+
+
+def scara_run(seed: int, config: dict) -> dict:
+    """One Monte Carlo run of the model-bias study: nMSE (joints,) per estimator."""
+    cfg = InverseDynamicsBenchConfig(**config)
+    seconds = cfg.scara_samples * ScaraConfig.log_period
+    train = _scara_data(seconds, 2 * seed, seed, cfg.torque_noise_std)
+    test = _scara_data(seconds, 2 * seed + 1, seed, cfg.torque_noise_std)
+    result = {"nmse": {}, "train_s": {}}
+    for name, estimator in _scara_estimators(cfg, seed).items():
+        start = time.perf_counter()
+        estimator.fit(*_xyz(train), train.tau)
+        result["train_s"][name] = time.perf_counter() - start
+        result["nmse"][name] = nmse(test.tau, estimator.predict(*_xyz(test))).tolist()
+    return result
+
+
+def efficiency_run(seed: int, config: dict) -> dict:
+    """GMSE against the training size on the nominal SCARA (no model bias)."""
+    cfg = InverseDynamicsBenchConfig(**config)
+    largest = max(cfg.efficiency_sizes)
+    train = _scara_data(largest * ScaraConfig.log_period, 2 * seed, None, cfg.torque_noise_std)
+    test = _scara_data(cfg.efficiency_test * ScaraConfig.log_period, 2 * seed + 1, None,
+                       cfg.torque_noise_std)
+    curves = {}
+    for size in cfg.efficiency_sizes:
+        rows = slice(0, size)
+        for name, estimator in _scara_estimators(cfg, seed, ("NN", "PP", "RBF", "GIP")).items():
+            estimator.fit(*_xyz(train, rows), train.tau[rows])
+            curves.setdefault(name, []).append(gmse(test.tau, estimator.predict(*_xyz(test))))
+    return {"sizes": list(cfg.efficiency_sizes), "gmse": curves}
+
+
+def _ur10_data(cfg: InverseDynamicsBenchConfig, samples: int, seed: int, circle: bool) -> Dataset:
+    seconds = samples * UR10Config.log_period
+    config = UR10Config(trajectory="waypoints", friction=True, ki=[0.0] * 6,
+                        num_waypoints=max(1, int(seconds / cfg.ur10_waypoint_period)))
+    data = generate_dataset("ur10", seconds, seed, config=config)
+    if not circle:
+        return data
+    ring = replace(config, trajectory="circle")
+    loop = generate_dataset("ur10", 2 * np.pi * ring.circle_radius / ring.circle_speed, seed, config=ring)
+    joined = {name: np.concatenate([getattr(data, name), getattr(loop, name)])
+              for name in ("time", "q", "qd", "qdd", "tau", "motor_current", "commanded_current",
+                           "position_error", "velocity_error", "friction_torque")}
+    return Dataset(**joined, metadata=data.metadata)
+
+
+def ur10_run(seed: int, config: dict) -> dict:
+    """UR10 with friction: nMSE of K_eq i per estimator; GIP's training time."""
+    cfg = InverseDynamicsBenchConfig(**config)
+    train = _ur10_data(cfg, cfg.ur10_train_samples, 100 + seed, circle=False)
+    test = _ur10_data(cfg, cfg.ur10_test_samples, 200 + seed, circle=cfg.ur10_test_circle)
+    step = max(1, cfg.ur10_train_samples // cfg.ur10_gp_samples)
+    regressor = RigidBodyRegressor(ur10_urdf_text(markers=False))
+    gp = dict(max_iter=cfg.gp_max_iter, train_samples=cfg.gp_train_samples, seed=seed)
+    estimators = {"PP": PPInverseDynamics(regressor, **gp), "SP": SPInverseDynamics(regressor, **gp),
+                  "GIP": GIPInverseDynamics(regressor.joint_types, **gp),
+                  "RBF": RBFInverseDynamics(6, **gp),
+                  "NN": NNInverseDynamics(6, hidden=cfg.nn_hidden_ur10, epochs=cfg.nn_epochs, seed=seed)}
+    y_train, y_test = motor_torque(train), motor_torque(test)
+    result = {"nmse": {}, "train_s": {}, "gp_samples": len(range(0, train.num_samples, step)),
+              "test_samples": test.num_samples}
+    for name, estimator in estimators.items():
+        rows = slice(None) if name == "NN" else slice(0, None, step)
+        start = time.perf_counter()
+        estimator.fit(*_xyz(train, rows), y_train[rows])
+        result["train_s"][name] = time.perf_counter() - start
+        result["nmse"][name] = nmse(y_test, estimator.predict(*_xyz(test))).tolist()
+    return result
+
+
+def loop_run(seed: int, config: dict) -> dict:
+    """Tracking RMSE on the UR10 (no friction, so the true model is exactly known)."""
+    cfg = InverseDynamicsBenchConfig(**config)
+    data = generate_dataset("ur10", cfg.loop_train_samples * UR10Config.log_period, 300 + seed,
+                            config=UR10Config(ki=[0.0] * 6))
+    step = max(1, cfg.loop_train_samples // 1000)
+    rows = slice(0, None, step)
+    gp = dict(max_iter=cfg.gp_max_iter, seed=seed)
+    models = {"gip": GIPInverseDynamics(["revolute"] * 6, **gp), "rbf": RBFInverseDynamics(6, **gp)}
+    for model in models.values():
+        model.fit(*_xyz(data, rows), motor_torque(data)[rows])
+    return compare_tracking(models, TrackingConfig(duration=cfg.loop_seconds, friction=False,
+                                                   seed=400 + seed))
+
+
+def speed(cfg: InverseDynamicsBenchConfig, repeats: int = 200) -> dict:
+    """One-thread timings of GIP at N = timing_samples (random UR10-like inputs)."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        rng = np.random.default_rng(cfg.seed)
+        n, count = 6, cfg.timing_samples
+        q, qd, qdd = rng.uniform(-2, 2, (3, count, n))
+        tau = rng.normal(size=(count, n))
+        model = GIPInverseDynamics(["revolute"] * n, max_iter=1, train_samples=50).fit(q, qd, qdd, tau)
+        x, a = np.concatenate([q[0], qd[0]]), qdd[0]
+        predict = [_seconds(lambda: model.predict_torque(x, a)) for _ in range(repeats)]
+        gp = model.gps_[0]
+        features = torch.as_tensor(gip_features(q, qd, qdd, model.joint_types))
+        single = ExactGP(gp.kernels_[0], noise_std=0.1).fit(features, torch.as_tensor(tau[:, 0]),
+                                                             optimizer=None)
+
+        def nlml_gradient():
+            for parameter in single.hyper_.parameters():
+                parameter.grad = None
+            single.negative_log_marginal_likelihood().backward()
+
+        gradient = [_seconds(nlml_gradient) for _ in range(3)]
+    finally:
+        torch.set_num_threads(previous)
+    return {"samples": count, "predict_us_median": 1e6 * float(np.median(predict)),
+            "nlml_grad_s_median": float(np.median(gradient))}
+
+
+def _seconds(fn) -> float:
+    start = time.perf_counter()
+    fn()
+    return time.perf_counter() - start
+
+
+def planned_runs(cfg: InverseDynamicsBenchConfig, runs: int | None) -> list[Run]:
+    config = asdict(cfg)
+    scara = [Run(f"scara_seed{k:03d}", {"kind": "scara", "seed": k, "config": config})
+             for k in range(runs or cfg.scara_runs)]
+    single = [Run(f"{kind}_seed000", {"kind": kind, "seed": 0, "config": config})
+              for kind in ("efficiency", "ur10", "loop")]
+    return scara[:1] + single + scara[1:]
+
+
+RUNNERS = {"scara": scara_run, "efficiency": efficiency_run, "ur10": ur10_run, "loop": loop_run}
+
+
+def _run(kind: str, seed: int, config: dict) -> dict:
+    return RUNNERS[kind](seed=seed, config=config)
+
+
+def run(options: BenchOptions) -> BenchReport:
+    cfg = QUICK if options.quick else InverseDynamicsBenchConfig()
+    runs = planned_runs(cfg, options.seeds)
+    results = run_monte_carlo(runs, _run, Path(options.out) / "inverse_dynamics_runs",
+                              resume=options.resume, quiet=options.quiet, label="inverse-dynamics",
+                              workers=options.workers)
+    metrics = summarise(runs, results)
+    metrics["speed"] = speed(cfg)
+    out = Path(options.out)
+    figures = [plot_nmse_boxes(metrics["scara"]["nmse"], out / "inverse_dynamics_scara_nmse.png")]
+    if metrics.get("efficiency"):
+        figures.append(plot_gmse_curve(metrics["efficiency"]["sizes"], metrics["efficiency"]["gmse"],
+                                       out / "inverse_dynamics_gmse.png"))
+    return BenchReport(headline=headline(metrics, cfg), metrics=metrics, config=asdict(cfg),
+                       figures=[str(path) for path in figures])
+
+
+def summarise(runs: list[Run], results: dict) -> dict:
+    """SCARA nMSE lists (runs × joints) per estimator; the single runs as they came."""
+    metrics = {"scara": {"nmse": {}, "train_s": {}}, "failed": []}
+    for run in runs:
+        result = results[run.key]
+        if result["failed"]:
+            metrics["failed"].append({"key": run.key, "error": result["error"]})
+        elif run.args["kind"] == "scara":
+            for name, values in result["nmse"].items():
+                metrics["scara"]["nmse"].setdefault(name, []).append(values)
+                metrics["scara"]["train_s"].setdefault(name, []).append(result["train_s"][name])
+        else:
+            metrics[run.args["kind"]] = {k: v for k, v in result.items() if k not in ("failed", "args")}
+    return metrics
+
+
+def headline(metrics: dict, cfg: InverseDynamicsBenchConfig) -> dict:
+    nan = float("nan")
+    scara = metrics["scara"]["nmse"]
+    head: dict = {"scara_runs": len(scara.get("GIP", []))}
+    for name in ("gip", "rbf", "nn", "pp", "sp", "fe"):
+        values = np.asarray(scara.get(name.upper(), []))
+        for j in range(4):
+            head[f"scara_{name}_median_nmse_j{j + 1}"] = float(np.median(values[:, j])) if values.size else nan
+    head["scara_gip_max_nmse"] = float(np.max(scara["GIP"])) if scara.get("GIP") else nan
+    ur10 = metrics.get("ur10", {}).get("nmse", {})
+    head["ur10_joints"] = 6
+    if ur10:
+        gip, rbf, nn = (np.asarray(ur10[k]) for k in ("GIP", "RBF", "NN"))
+        head["ur10_joints_gip_best"] = int(((gip < rbf) & (gip < nn)).sum())
+        for name, values in ur10.items():
+            for j, value in enumerate(values):
+                head[f"ur10_{name.lower()}_nmse_j{j + 1}"] = value
+        head[f"gip_train_s_6joints_n{metrics['ur10']['gp_samples']}"] = metrics["ur10"]["train_s"]["GIP"]
+    loop = metrics.get("loop", {})
+    for name in ("pd", "gip_pd", "rbf_pd", "true_id"):
+        head[f"loop_rmse_{name}"] = loop.get(name, {}).get("rmse_rad", nan)
+    head["loop_realtime_factor"] = loop.get("gip_pd", {}).get("realtime_factor", nan)
+    efficiency = metrics.get("efficiency", {}).get("gmse", {})
+    for name, values in efficiency.items():
+        head[f"efficiency_{name.lower()}_gmse_n{metrics['efficiency']['sizes'][-1]}"] = values[-1]
+    head["gip_predict_us_median"] = metrics["speed"]["predict_us_median"]
+    head[f"gip_nlml_grad_s_n{metrics['speed']['samples']}"] = metrics["speed"]["nlml_grad_s_median"]
+    head["runs_failed"] = len(metrics["failed"])
+    return head

@@ -1,0 +1,47 @@
+"""Figures of the inverse-dynamics bench: the nMSE box plot of Fig. 3.2 and the GMSE
+curve of Fig. 3.3."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+BOX_ORDER = ("FE", "PP", "SP", "GIP", "RBF", "NN")     # model-based left, data-driven right
+
+
+def plot_nmse_boxes(nmse: dict[str, list[list[float]]], path: Path) -> Path:
+    """nmse[estimator] = runs × joints; one panel a joint, log scale (Fig. 3.2)."""
+    names = [name for name in BOX_ORDER if nmse.get(name)]
+    joints = len(next(iter(nmse.values()))[0]) if names else 0
+    figure, axes = plt.subplots(1, max(joints, 1), figsize=(3.0 * max(joints, 1), 3.6), squeeze=False)
+    for j, axis in enumerate(axes[0][:joints]):
+        axis.boxplot([[run[j] for run in nmse[name]] for name in names], tick_labels=names)
+        axis.set_yscale("log")
+        axis.set_title(f"joint {j + 1}", fontsize=9)
+        axis.grid(alpha=0.3)
+    axes[0][0].set_ylabel("nMSE")
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
+
+
+def plot_gmse_curve(sizes: list[int], gmse: dict[str, list[float]], path: Path) -> Path:
+    """GMSE on the test set against the number of training samples (Fig. 3.3)."""
+    figure, axis = plt.subplots(figsize=(4.8, 3.6))
+    for name, values in gmse.items():
+        axis.plot(sizes, values, marker="o", label=name)
+    axis.set_xscale("log")
+    axis.set_yscale("log")
+    axis.set_xlabel("training samples")
+    axis.set_ylabel("GMSE [N²·m²]")
+    axis.grid(alpha=0.3, which="both")
+    axis.legend()
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
