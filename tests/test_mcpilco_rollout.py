@@ -93,7 +93,7 @@ def test_policy_saturates_at_the_force_limit():
         assert policy(states).min() >= -10.0
         policy.weights.copy_(torch.randn(10, generator=_generator(3), dtype=torch.float64) * 50)
         assert policy(states).abs().max() <= 10.0
-    assert policy.force(np.zeros(4)) == pytest.approx(float(policy(torch.zeros(4, dtype=torch.float64))))
+    assert policy.force(np.zeros(4)) == pytest.approx(policy(torch.zeros(4, dtype=torch.float64)).item())
 
 
 def test_policy_force_rejects_a_wrong_width_and_nan():
@@ -119,9 +119,9 @@ def test_dropout_mask_keeps_the_expected_weight_and_is_seeded():
 def test_optimisation_lowers_the_expected_cost(model):
     policy = RBFPolicy(units=10, seed=1)
     setup = RolloutSetup((0.0,) * 4, (0.01,) * 4, particles=10, horizon=8)
-    before = float(estimate_cost(model, policy, setup, _generator(9)))
+    before = estimate_cost(model, policy, setup, _generator(9)).item()
     log = optimise_policy(model, policy, setup, 30, 0.05, _generator(1), dropout=0.1)
-    after = float(estimate_cost(model, policy, setup, _generator(9)))
+    after = estimate_cost(model, policy, setup, _generator(9)).item()
     assert len(log.costs) == len(log.step_seconds) == 30 and log.resets == 0
     assert after < before
 
