@@ -61,17 +61,17 @@ def _scara_trajectory(config: ScaraConfig, plant: MultibodyPlant):
                             config.seed)
 
 
-# Gains: about 20–60 rad/s and damping ratio 0.6–0.8 on the link inertias (joint 4 is a
-# 4e-4 kg·m² flange), with kd·h below 0.25 of the smallest effective inertia for the 1 ms
-# explicit controller step.
+# Gains: about 20–60 rad/s and damping ratio 0.6–0.8 on the link inertias (joint 4 carries
+# a 0.025 kg·m² gripper and payload), with kd·h below 0.25 of the smallest effective inertia
+# for the 1 ms explicit controller step.
 SCARA_SPEC = RobotSpec(
     name="scara",
     add_model=_add_scara,
     actuated_joints=(),
     drive=SCARA_DRIVE,
     friction=scara_friction,
-    kp=np.array([2000.0, 600.0, 10000.0, 1.5]),     # N·m/rad, N/m for joint 3
-    ki=np.array([2000.0, 600.0, 10000.0, 1.5]),     # N·m/(rad·s), N/(m·s)
-    kd=np.array([150.0, 30.0, 200.0, 0.035]),       # N·m·s/rad, N·s/m
+    kp=np.array([2000.0, 600.0, 20000.0, 90.0]),    # N·m/rad, N/m for joint 3
+    ki=np.array([2000.0, 600.0, 20000.0, 90.0]),    # N·m/(rad·s), N/(m·s)
+    kd=np.array([150.0, 30.0, 400.0, 2.0]),         # N·m·s/rad, N·s/m
     make_trajectory=_scara_trajectory,
 )

@@ -27,8 +27,8 @@ _LINKS = (
     (10.0, (0.2125, 0, 0), (0.06, 0.425, (1, 0, 0))),       # inner arm
     (6.0, (0.1875, 0, 0), (0.05, 0.375, (1, 0, 0))),        # outer arm
     (2.0, (0, 0, -0.025), (0.02, 0.45, (0, 0, 1))),         # quill (z points down)
-    (0.5, (0, 0, 0.015), (0.04, 0.03, (0, 0, 1))),          # tool flange
-)
+    (3.0, (0.08, 0, 0.04), (0.06, 0.08, (0, 0, 1))),        # flange with a gripper and payload
+)                                                            # off the joint-4 axis
 # (lower, upper, velocity, effort): [rad | m], [rad/s | m/s], [N·m | N]. Ranges from
 # Adept's figures (J1 ±150°, J2 ±147°, J3 0.195 m, J4 ±277°); speeds and efforts plausible.
 SCARA_LIMITS = (
@@ -42,7 +42,7 @@ _SHAPES = (
     (((0, 0, -0.06), (0, 0, 0.06), 0.09), ((0, 0, 0), (0.425, 0, 0), 0.06)),
     (((0, 0, -0.05), (0, 0, 0.05), 0.07), ((0, 0, 0), (0.375, 0, 0), 0.05)),
     (((0, 0, -0.25), (0, 0, 0.2), 0.02),),
-    (((0, 0, 0), (0, 0, 0.03), 0.04),),
+    (((0, 0, 0), (0, 0, 0.03), 0.04), ((0, 0, 0.03), (0.12, 0, 0.05), 0.03)),
 )
 _COLOURS = ((0.3, 0.3, 0.32, 1.0), (0.85, 0.85, 0.8, 1.0))
 
@@ -103,6 +103,8 @@ def _header(k):
         f"Standard DH: d = {k.d} m, a = {k.a} m, theta = {k.theta} rad, alpha = {k.alpha} rad. "
         "Nominal: inner link 0.425 m, outer link 0.375 m (Adept), column 0.877 m, tool 0.2 m, "
         "joint 3 prismatic with 0.195 m stroke, pointing down. Plausible masses (column 30, "
-        "inner arm 10, outer arm 6, quill 2, flange 0.5 kg), inertias of solid cylinders "
-        "(radius, length: 0.06 0.425; 0.05 0.375; 0.02 0.45; 0.04 0.03 m) about the centres of mass."
+        "inner arm 10, outer arm 6, quill 2, flange with gripper and payload 3 kg, its centre of "
+        "mass 0.08 m off the joint-4 axis so that joint 4 carries torques well above 0.01 N·m), "
+        "inertias of solid cylinders (radius, length: 0.06 0.425; 0.05 0.375; 0.02 0.45; 0.06 0.08 m) "
+        "about the centres of mass."
     )
