@@ -1,6 +1,5 @@
 """Drive (4.3)-(4.4) and joint friction models, and the JointFriction block."""
 
-import re
 
 import numpy as np
 import pytest
@@ -98,13 +97,10 @@ def test_friction_parameters_reject_breakaway_below_coulomb():
         stick_gains([0.0], STEP)
 
 
-def test_joint_friction_block_ports_match_docstring_and_evaluate_the_model():
+def test_joint_friction_block_ports_match_docstring_and_evaluate_the_model(assert_ports_match_docstring):
     params = ur10_friction(STEP, UR10_DRIVE.reflected_inertia)
     block = JointFriction(params, STEP)
-    documented = re.findall(r"^\s+- (\w+)$", JointFriction.__doc__, re.MULTILINE)
-    ports = [block.get_input_port(i).get_name() for i in range(block.num_input_ports())]
-    ports += [block.get_output_port(i).get_name() for i in range(block.num_output_ports())]
-    assert documented == ports == ["joint_state", "friction_torque"]
+    assert_ports_match_docstring(block)
     context = block.CreateDefaultContext()
     q, v = np.linspace(-1, 1, 6), np.array([0.5, -0.5, 0.2, -0.2, 1.0, -1.0])
     block.get_input_port().FixValue(context, np.concatenate([q, v]))

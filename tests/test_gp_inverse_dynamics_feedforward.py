@@ -1,7 +1,6 @@
 """GPInverseDynamicsFeedforward in isolation (FixValue, forced discrete updates) and in
 the UR10 loop, where GIP feed-forward plus PD tracks better than PD alone."""
 
-import re
 
 import numpy as np
 import pytest
@@ -55,13 +54,9 @@ def test_feedforward_outputs_model_torque_and_holds_it_on_nan(scara_model):
     assert np.allclose(block.GetOutputPort("torque").Eval(context), torque)
 
 
-def test_port_names_match_the_docstring_block(scara_model):
+def test_port_names_match_the_docstring_block(scara_model, assert_ports_match_docstring):
     block = GPInverseDynamicsFeedforward(scara_model[0], period=0.002)
-    doc = GPInverseDynamicsFeedforward.__doc__
-    inputs = re.search(r"input_ports:\n((?:\s+- \w+\n)+)", doc).group(1).split()
-    outputs = re.search(r"output_ports:\n((?:\s+- \w+\n)+)", doc).group(1).split()
-    assert [block.get_input_port(i).get_name() for i in range(block.num_input_ports())] == inputs[1::2]
-    assert [block.get_output_port(i).get_name() for i in range(block.num_output_ports())] == outputs[1::2]
+    assert_ports_match_docstring(block)
     assert block.GetOutputPort("torque").size() == 4 and block.GetOutputPort("valid").size() == 1
 
 

@@ -1,7 +1,5 @@
 """IdealMarkerCamera, StructureIdentifier and GPKinematicController, in isolation and in a short loop."""
 
-import re
-
 import numpy as np
 import pytest
 import torch
@@ -20,19 +18,6 @@ from robogp.systems.structure_identifier import StructureIdentifier
 from pydrake.common.value import AbstractValue
 
 CHAIN_SEED = 3                   # a 4-link chain: 3 joints
-
-
-def docstring_ports(system_class):
-    doc = system_class.__doc__
-    block = doc[doc.index(".. pydrake_system::"):]
-    inputs = re.findall(r"^\s+- (\w+)", block.split("input_ports:")[1].split("output_ports:")[0], re.M)
-    outputs = re.findall(r"^\s+- (\w+)", block.split("output_ports:")[1].split("\n\n")[0], re.M)
-    return inputs, outputs
-
-
-def declared_ports(system):
-    return ([system.get_input_port(i).get_name() for i in range(system.num_input_ports())],
-            [system.get_output_port(i).get_name() for i in range(system.num_output_ports())])
 
 
 def chain_plant():
@@ -71,9 +56,8 @@ def ideal_camera():
     lambda: StructureIdentifier(range(4), 3, 0.1, 1.0),
     lambda: GPKinematicController(3, 0.1),
 ])
-def test_ports_match_the_docstring(make):
-    system = make()
-    assert declared_ports(system) == docstring_ports(type(system))
+def test_ports_match_the_docstring(make, assert_ports_match_docstring):
+    assert_ports_match_docstring(make())
 
 
 def test_ideal_camera_reports_plant_marker_poses_with_the_configured_noise():

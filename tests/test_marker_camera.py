@@ -1,6 +1,5 @@
 """MarkerCamera on rendered UR10 images: tag ids and poses against the plant's marker frames."""
 
-import re
 
 import numpy as np
 import pytest
@@ -17,21 +16,6 @@ from scipy.spatial.transform import Rotation
 from robogp.models.kinematics.markers import MarkerObservations, camera_matrix
 from robogp.models.robots import UR10_MARKER_IDS, UR10_Q_REF, ur10_camera_pose, ur10_urdf
 from robogp.systems.marker_camera import MarkerCamera
-
-
-def docstring_ports(system_class):
-    """(input names, output names) listed in the class's ``.. pydrake_system::`` block."""
-    doc = system_class.__doc__
-    block = doc[doc.index(".. pydrake_system::"):]
-    inputs = re.findall(r"^\s+- (\w+)", block.split("input_ports:")[1].split("output_ports:")[0], re.M)
-    outputs = re.findall(r"^\s+- (\w+)", block.split("output_ports:")[1].split("\n\n")[0], re.M)
-    return inputs, outputs
-
-
-def declared_ports(system):
-    inputs = [system.get_input_port(i).get_name() for i in range(system.num_input_ports())]
-    outputs = [system.get_output_port(i).get_name() for i in range(system.num_output_ports())]
-    return inputs, outputs
 
 
 WIDTH, HEIGHT, FOV_Y = 1280, 960, np.deg2rad(45)
@@ -67,9 +51,8 @@ def _observe(rendered_ur10, q):
     return observations, truth
 
 
-def test_ports_match_the_docstring():
-    camera = MarkerCamera(camera_matrix(640, 480, FOV_Y), period=0.1)
-    assert declared_ports(camera) == docstring_ports(MarkerCamera)
+def test_ports_match_the_docstring(assert_ports_match_docstring):
+    assert_ports_match_docstring(MarkerCamera(camera_matrix(640, 480, FOV_Y), period=0.1))
 
 
 def test_rendered_tags_are_found_with_millimetre_poses_at_two_metres(rendered_ur10):

@@ -1,7 +1,6 @@
 """MCPilcoPolicy in isolation (FixValue, forced discrete updates, the docstring's ports)
 and in closed loop on the Drake cart-pole (the "real system" of MC-PILCO)."""
 
-import re
 
 import numpy as np
 import pytest
@@ -19,21 +18,8 @@ def _policy():
     return policy
 
 
-def _docstring_ports(block_type):
-    text = block_type.__doc__
-    ports = {}
-    for kind in ("input_ports", "output_ports"):
-        section = re.search(rf"{kind}:\n((?:\s+- \w+\n)+)", text).group(1)
-        ports[kind] = re.findall(r"- (\w+)", section)
-    return ports
-
-
-def test_port_names_match_the_pydrake_system_docstring():
-    block = MCPilcoPolicy(_policy())
-    ports = _docstring_ports(MCPilcoPolicy)
-    assert [block.get_input_port(i).get_name() for i in range(block.num_input_ports())] == ports["input_ports"]
-    assert [block.get_output_port(i).get_name() for i in range(block.num_output_ports())] == ports["output_ports"]
-    assert "name: MCPilcoPolicy" in MCPilcoPolicy.__doc__
+def test_port_names_match_the_pydrake_system_docstring(assert_ports_match_docstring):
+    assert_ports_match_docstring(MCPilcoPolicy(_policy()))
 
 
 def test_update_outputs_the_policy_force_and_flags_nan_holding_the_force():
