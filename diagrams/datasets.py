@@ -11,7 +11,7 @@ from robogp.diagrams.robot_diagram import RobotDiagramConfig
 from robogp.diagrams.robots import make_robot_diagram, robot_config
 from robogp.diagrams.simulation import simulate
 from robogp.models.datasets import Dataset, write_dataset
-from robogp.models.trajectories import check_seed
+from robogp.models.checks import check_seed
 
 
 def generate_dataset(robot: str, duration: float, seed: int, *,

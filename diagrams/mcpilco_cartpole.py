@@ -25,7 +25,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from robogp.diagrams.cartpole import CARTPOLE_SPEC, CartPoleConfig
 from robogp.models.mcpilco import RBFPolicy, Trial, exploration_forces
 from robogp.models.robots import CARTPOLE_FORCE_LIMIT
-from robogp.models.trajectories import check_seed
+from robogp.models.checks import check_seed
 from robogp.systems.mc_pilco_policy import MCPilcoPolicy
 
 

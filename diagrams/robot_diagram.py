@@ -32,7 +32,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from robogp.models.drives import DriveParameters
 from robogp.models.friction import FrictionParameters
-from robogp.models.trajectories import check_seed
+from robogp.models.checks import check_seed
 from robogp.systems.joint_friction import JointFriction
 
 CONTROLLERS = ("pid", "inverse_dynamics")

@@ -23,6 +23,8 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, JacobianWrtVariable
 from scipy.interpolate import CubicSpline
 
+from robogp.models.checks import check_seed
+
 
 @dataclass(frozen=True)
 class SumOfSinusoids:
@@ -240,13 +242,6 @@ def cartesian_circle(plant: MultibodyPlant, frame: Frame, q_start, *, center,
     points = np.asarray(center, dtype=np.float64) + radius * np.stack(
         [np.cos(angle), np.sin(angle), np.zeros_like(angle)], axis=1)
     return SplineTrajectory(times, position_ik(plant, frame, points, q_start))
-
-
-def check_seed(seed) -> int:
-    """The seed as an int; ValueError for anything else (a float, None, a bool)."""
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise ValueError(f"seed: expected an int, got {seed!r} ({type(seed).__name__})")
-    return int(seed)
 
 
 def _times(times) -> np.ndarray:

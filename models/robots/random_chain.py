@@ -16,7 +16,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from . import _urdf
-from ._checks import require_seed
+from robogp.models.checks import check_seed
 from .camera import look_at
 from .dh import DHJoint, link_frames, translation
 from .tags import NUM_TAG_IMAGES, tag_png
@@ -95,7 +95,7 @@ def random_chain(n_links: int, seed: int) -> RandomChain:
         raise ValueError(f"n_links: expected an int in [1, {NUM_TAG_IMAGES}], got {type(n_links).__name__} {n_links!r}")
     if not 1 <= n_links <= NUM_TAG_IMAGES:
         raise ValueError(f"n_links: expected an int in [1, {NUM_TAG_IMAGES}] (one tag a link), got {n_links}")
-    seed = require_seed(seed)
+    seed = check_seed(seed)
     rng = np.random.default_rng(seed)
     n_joints = n_links - 1
     joints = tuple(_draw_joint(rng) for _ in range(n_joints))

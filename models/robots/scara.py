@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from . import _urdf
-from ._checks import require_seed
+from robogp.models.checks import check_seed
 from .dh import DHJoint
 
 SCARA_JOINT_KINDS = ("revolute", "revolute", "prismatic", "revolute")
@@ -65,7 +65,7 @@ class ScaraKinematics:
 
     def perturbed(self, seed: int) -> "ScaraKinematics":
         """A copy with U[-0.05, 0.05] m on every d and a, U[-5°, 5°] on every theta and alpha."""
-        rng = np.random.default_rng(require_seed(seed))
+        rng = np.random.default_rng(check_seed(seed))
 
         def shift(values, bound):
             return tuple(float(v) for v in np.asarray(values) + rng.uniform(-bound, bound, len(values)))
