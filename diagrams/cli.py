@@ -1,8 +1,10 @@
-"""The ``robogp`` command line: ``robogp bench NAME [--quick] [--seeds N] [--out DIR]``."""
+"""The ``robogp`` command line: ``robogp bench NAME [--quick] [--seeds N] [--out DIR]
+[--resume] [--workers N] [--ray ADDRESS]``."""
 
 from __future__ import annotations
 
 import argparse
+import os
 import shlex
 import sys
 from pathlib import Path
@@ -22,8 +24,11 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--resume", action="store_true",
                        help="reuse the finished runs stored in the output folder")
     bench.add_argument("--quiet", action="store_true", help="no progress bars")
-    bench.add_argument("--workers", type=_positive_int, default=1,
-                       help="processes running Monte Carlo runs in parallel (default 1)")
+    bench.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1,
+                       help="processes running Monte Carlo runs in parallel (default: the cores)")
+    bench.add_argument("--ray", metavar="ADDRESS", default=None,
+                       help="run the Monte Carlo runs on a Ray cluster: an address, 'auto', or "
+                            "'local' for Ray's local mode (pip install 'robogp[ray]')")
     return parser
 
 
@@ -31,8 +36,13 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     args = build_parser().parse_args(argv)
     options = BenchOptions(quick=args.quick, seeds=args.seeds, out=args.out,
-                           resume=args.resume, quiet=args.quiet, workers=args.workers)
-    path = run_bench(args.name, options, command=shlex.join(["robogp", *argv]))
+                           resume=args.resume, quiet=args.quiet, workers=args.workers, ray=args.ray)
+    try:
+        path = run_bench(args.name, options, command=shlex.join(["robogp", *argv]))
+    except KeyboardInterrupt:
+        print(f"interrupted: the finished runs are kept under {args.out}; "
+              "run the same command with --resume to continue", file=sys.stderr)
+        return 130
     print(f"wrote {path}")
     return 0
 

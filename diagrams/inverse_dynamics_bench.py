@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from robogp.diagrams.bench import BenchOptions, BenchReport, Run, run_monte_carlo
+from robogp.diagrams.bench import BenchOptions, BenchReport
+from robogp.diagrams.montecarlo import Run, run_monte_carlo
 from robogp.diagrams.datasets import generate_dataset
 from robogp.diagrams.inverse_dynamics_figures import plot_gmse_curve, plot_nmse_boxes
 from robogp.diagrams.inverse_dynamics_loop import TrackingConfig, compare_tracking, motor_torque
@@ -233,7 +234,7 @@ def run(options: BenchOptions) -> BenchReport:
     runs = planned_runs(cfg, options.seeds)
     results = run_monte_carlo(runs, _run, Path(options.out) / "inverse_dynamics_runs",
                               resume=options.resume, quiet=options.quiet, label="inverse-dynamics",
-                              workers=options.workers)
+                              workers=options.workers, ray=options.ray)
     metrics = summarise(runs, results)
     metrics["speed"] = speed(cfg)
     out = Path(options.out)

@@ -17,7 +17,8 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 import torch
 
-from robogp.diagrams.bench import BenchOptions, BenchReport, Run, run_monte_carlo
+from robogp.diagrams.bench import BenchOptions, BenchReport
+from robogp.diagrams.montecarlo import Run, run_monte_carlo
 from robogp.models.kinematics import GPForwardKinematics, identify_structure, score_all_triplets
 from robogp.models.kinematics.control import ControllerConfig, pose_vector_of, solve_joint_positions
 from robogp.models.kinematics.poses import rotation_to_ypr, wrap_angle
@@ -200,7 +201,8 @@ def run(options: BenchOptions) -> BenchReport:
                                       position_noise=config.position_noise, rotation_noise=config.rotation_noise,
                                       xi_t=config.xi_t, xi_o=config.xi_o)) for seed in range(config.chains)]
     results = run_monte_carlo(runs, chain_run, options.out / "kinematics_runs", resume=options.resume,
-                              quiet=options.quiet, label="chains", workers=options.workers)
+                              quiet=options.quiet, label="chains", workers=options.workers,
+                              ray=options.ray)
     finished = [r for r in results.values() if not r["failed"]]
     rows = [row for r in finished for row in r["triplets"]]
     matrices = confusion(rows, config)

@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from robogp.diagrams.bench import BenchOptions, BenchReport, Run, run_monte_carlo, torch_threads
+from robogp.diagrams.bench import BenchOptions, BenchReport
+from robogp.diagrams.montecarlo import Run, run_monte_carlo
 from robogp.diagrams.mcpilco_cartpole import CartPoleTrialConfig, run_cartpole_trial
 from robogp.diagrams.mcpilco_figures import plot_experience, plot_model_study, plot_particles
 from robogp.models.mcpilco import (MCPilcoConfig, SpeedIntegrationModel, initial_particles,
@@ -64,8 +65,7 @@ def system_for(learner: MCPilcoConfig, system: CartPoleTrialConfig):
 
 def seed_run(seed: int, config: dict, checkpoints: str, resume: bool, keep_particles: bool) -> dict:
     """One seed of the protocol; resumes from its checkpoints when asked and they exist.
-    Runs on one torch thread (its tensors are small; seeds run in parallel with --workers)."""
-    torch_threads(1)
+    The runner gives it one torch thread; seeds run in parallel with --workers."""
     cfg = _bench_config(config)
     learner = replace(cfg.learner, seed=seed)
     folder = Path(checkpoints)
@@ -142,7 +142,8 @@ def run(options: BenchOptions) -> BenchReport:
                                  "resume": options.resume, "keep_particles": k == 0})
             for k in range(options.seeds or cfg.seeds)]
     results = run_monte_carlo(runs, seed_run, out / f"{name}_runs", resume=options.resume,
-                              quiet=options.quiet, label="mcpilco", workers=options.workers)
+                              quiet=options.quiet, label="mcpilco", workers=options.workers,
+                              ray=options.ray)
     metrics = summarise(results, cfg)
     first = results[runs[0].key]
     figures = [plot_experience(metrics, out / "mcpilco_experience.png")]

@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from robogp.diagrams.bench import BenchOptions, BenchReport, Run, run_monte_carlo
+from robogp.diagrams.bench import BenchOptions, BenchReport
+from robogp.diagrams.montecarlo import Run, run_monte_carlo
 from robogp.diagrams.volterra_figures import plot_setups, plot_wiener
 from robogp.models.gp.linalg import cholesky_solve, robust_cholesky
 from robogp.models.volterra import fit_percent, fit_volterra, lagged_inputs, spinelli_system, wiener_system
@@ -155,7 +156,8 @@ def run(options: BenchOptions) -> BenchReport:
     cfg = QUICK if options.quick else VolterraBenchConfig()
     runs = planned_runs(cfg, options.seeds)
     results = run_monte_carlo(runs, _run, Path(options.out) / "volterra_runs", resume=options.resume,
-                              quiet=options.quiet, label="volterra", workers=options.workers)
+                              quiet=options.quiet, label="volterra", workers=options.workers,
+                              ray=options.ray)
     metrics = summarise(runs, results, cfg)
     metrics["cholesky_path"] = cholesky_path_overhead(cfg)
     figures = [plot_setups(metrics, Path(options.out) / "volterra_setups.png"),

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from robogp.diagrams.bench import Run, run_monte_carlo
+from robogp.diagrams.montecarlo import Run, run_monte_carlo
 from robogp.diagrams.cli import main
 
 calls = []
@@ -43,3 +43,36 @@ def test_duplicate_run_keys_are_rejected(tmp_path):
 def test_unknown_bench_is_refused():
     with pytest.raises(SystemExit):
         main(["bench", "no-such-bench"])
+
+
+def _tiny_volterra_runs(extra=()):
+    """Three real volterra runs (Setup 1, Setup 2, Wiener) at a size that takes a second."""
+    from dataclasses import replace
+
+    from robogp.diagrams.volterra_bench import QUICK, planned_runs
+
+    tiny = replace(QUICK, samples=60, max_iter=8, wiener_samples=80, wiener_memory=8, wiener_max_iter=5)
+    return planned_runs(tiny, 1) + list(extra)
+
+
+def test_the_same_runs_give_identical_numbers_on_one_worker_two_workers_and_ray(tmp_path):
+    from robogp.diagrams.volterra_bench import _run
+
+    runs = _tiny_volterra_runs()
+    serial = run_monte_carlo(runs, _run, tmp_path / "serial", quiet=True, workers=1)
+    pooled = run_monte_carlo(runs, _run, tmp_path / "pool", quiet=True, workers=2)
+    pytest.importorskip("ray")
+    on_ray = run_monte_carlo(runs, _run, tmp_path / "ray", quiet=True, workers=2, ray="local")
+    for run in runs:
+        assert not serial[run.key]["failed"]
+        assert serial[run.key]["fit"] == pooled[run.key]["fit"] == on_ray[run.key]["fit"]
+
+
+def test_a_run_that_raises_in_a_worker_is_recorded_and_the_sweep_completes(tmp_path):
+    from robogp.diagrams.volterra_bench import _run
+
+    broken = Run("setup9_seed000", {"setup": 9, "seed": 0, "config": _tiny_volterra_runs()[0].args["config"]})
+    runs = _tiny_volterra_runs([broken])
+    results = run_monte_carlo(runs, _run, tmp_path, quiet=True, workers=2)
+    assert results["setup9_seed000"]["failed"] and "KeyError" in results["setup9_seed000"]["error"]
+    assert all(not results[run.key]["failed"] for run in runs[:-1])
