@@ -186,3 +186,16 @@ def test_condition_on_keeps_the_trained_hyperparameters_and_uses_the_new_data():
     assert np.allclose(gp.predict(Xq, return_var=False)[:, 1], reference.predict(Xq, return_var=False))
     with pytest.raises(ValueError, match="outputs"):
         gp.condition_on(X, y[:, 0])
+
+
+def test_a_noise_floor_holds_through_training_and_saving(tmp_path):
+    X = np.random.default_rng(5).uniform(-2, 2, (30, 2))
+    y = np.sin(2 * X[:, 0])                                         # noiseless: σ_n would collapse
+    free = ExactGP(RBF(2), noise_std=0.1).fit(X, y)
+    floored = ExactGP(RBF(2), noise_std=0.1, min_noise_std=0.05).fit(X, y)
+    assert float(free.noise_std_[0]) < 0.01
+    assert 0.05 <= float(floored.noise_std_[0]) < 0.06
+    floored.save(tmp_path / "gp.pt")
+    assert float(ExactGP.load(tmp_path / "gp.pt").noise_std_[0]) == float(floored.noise_std_[0])
+    with pytest.raises(ValueError, match="min_noise_std"):
+        ExactGP(RBF(2), min_noise_std=-1.0)

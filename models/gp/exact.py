@@ -29,15 +29,17 @@ FORMAT_VERSION = 1
 class _Hyperparameters(nn.Module):
     """Everything trained by marginal likelihood: P kernels and P raw noise levels."""
 
-    def __init__(self, kernel: Kernel, noise_std, outputs: int):
+    def __init__(self, kernel: Kernel, noise_std, outputs: int, min_noise_std: float = 0.0):
         super().__init__()
         self.kernels = nn.ModuleList(copy.deepcopy(kernel) for _ in range(outputs))
         self.raw_noise_var = raw_parameter(torch.as_tensor(noise_std, dtype=DEFAULT_DTYPE) ** 2,
                                            (outputs,), "noise_std")
+        self.min_noise_var = float(min_noise_std) ** 2
 
     @property
     def noise_var(self) -> torch.Tensor:
-        return positive(self.raw_noise_var)
+        """σ_n² = min_noise_std² + the trained positive part."""
+        return self.min_noise_var + positive(self.raw_noise_var)
 
     def gram(self, x: torch.Tensor) -> torch.Tensor:
         """K(X, X) + σ_n² I for every output, (P, N, N)."""
@@ -56,7 +58,8 @@ class ExactGP:
 
     kernel: the covariance of every output (copied per output, never mutated);
     noise_std: the initial σ_n (scalar or one per output), trained unless
-    ``learn_noise=False``; mean: None (zero), a constant per output, or a torch function
+    ``learn_noise=False``; min_noise_std: a floor added under the trained σ_n² (σ_n² =
+    min_noise_std² + exp(raw)), so the noise cannot collapse on few points; mean: None (zero), a constant per output, or a torch function
     (N, D) → (N,) or (N, P); device: where tensors live (float64 by default).
     Learned state after `fit`: ``X_``, ``Y_``, ``hyper_`` (kernels_ and noise), ``L_``
     (P, N, N) and ``alpha_`` (P, N).
@@ -64,11 +67,14 @@ class ExactGP:
 
     def __init__(self, kernel: Kernel, noise_std=0.1, mean: PriorMean | float | None = None,
                  device: torch.device | str | None = None, dtype: torch.dtype = DEFAULT_DTYPE,
-                 learn_noise: bool = True):
+                 learn_noise: bool = True, min_noise_std: float = 0.0):
         if not isinstance(kernel, Kernel):
             raise ValueError(f"kernel must be a robogp Kernel, got {type(kernel).__name__}")
+        if not (math.isfinite(min_noise_std) and min_noise_std >= 0.0):
+            raise ValueError(f"min_noise_std must be finite and ≥ 0, got {min_noise_std!r}")
         self.kernel, self.noise_std, self.mean = kernel, noise_std, mean
         self.device, self.dtype, self.learn_noise = device, dtype, learn_noise
+        self.min_noise_std = float(min_noise_std)
         self.hyper_: _Hyperparameters | None = None
 
     # ----------------------------------------------------------------- training
@@ -111,7 +117,8 @@ class ExactGP:
         self._single_output = y.ndim == 1
         self.X_ = x.detach()
         self.Y_ = (y[:, None] if self._single_output else y).detach()
-        self.hyper_ = _Hyperparameters(self.kernel, self.noise_std, self.Y_.shape[1]).to(
+        self.hyper_ = _Hyperparameters(self.kernel, self.noise_std, self.Y_.shape[1],
+                                       self.min_noise_std).to(
             device=self.device, dtype=self.dtype)
         self._residual = (self.Y_ - self._prior_mean(self.X_)).T.contiguous()  # (P, N)
 
@@ -290,7 +297,7 @@ class ExactGP:
             mean_spec = None if self.mean is None else torch.as_tensor(self.mean).reshape(-1).tolist()
         meta = {"format": FORMAT_VERSION, "kernel": _spec_or_none(self.kernel),
                 "single_output": self._single_output, "mean": mean_spec,
-                "learn_noise": self.learn_noise}
+                "learn_noise": self.learn_noise, "min_noise_std": self.min_noise_std}
         tensors = {name: value.detach().cpu() for name, value in self.hyper_.state_dict().items()}
         torch.save({"meta": json.dumps(meta), "X": self.X_.cpu(), "Y": self.Y_.cpu(),
                     "hyperparameters": tensors}, Path(path))
@@ -310,7 +317,7 @@ class ExactGP:
         if meta["mean"] == "callable" and mean is None:
             raise ValueError(f"{path} was fitted with a callable prior mean: pass mean=... to load()")
         gp = cls(kernel, mean=mean if meta["mean"] == "callable" else meta["mean"], device=device,
-                 learn_noise=meta["learn_noise"])
+                 learn_noise=meta["learn_noise"], min_noise_std=meta.get("min_noise_std", 0.0))
         Y = blob["Y"][:, 0] if meta["single_output"] else blob["Y"]
         gp._set_data(blob["X"], Y)
         gp.hyper_.load_state_dict(blob["hyperparameters"])
