@@ -100,7 +100,8 @@ def model_study(result, learner: MCPilcoConfig, keep_particles: bool) -> dict:
     exploration, final = result.trials[0], result.trials[-1]
     study = {}
     for kind in ("rbf+mpk", "rbf"):
-        model = SpeedIntegrationModel(kind, learner.mpk_degree, learner.period, learner.device)
+        model = SpeedIntegrationModel(kind, learner.mpk_degree, learner.period, learner.device,
+                                      learner.gp_min_noise_std)
         model.fit([exploration.states], [exploration.forces], seed=learner.seed,
                   max_iter=learner.gp_max_iter)
         prediction = _predicted_particles(model, result.policy, learner, final.true_states)

@@ -10,7 +10,7 @@ import torch
 from robogp.models.gp import ExactGP
 from robogp.models.kernels import MPK, RBF
 from robogp.models.mcpilco import SpeedIntegrationModel, model_inputs, swing_up_cost, trial_metrics
-from robogp.models.mcpilco.dynamics import training_set
+from robogp.models.mcpilco.dynamics import MIN_NOISE_STD, training_set
 
 PERIOD = 0.1
 # Δq̇ = A x̃ with x̃ = [q1, q̇1, q̇2, cos q2, sin q2, u]: a transition the model can learn exactly.
@@ -109,3 +109,13 @@ def test_training_set_targets_are_velocity_changes_and_bad_shapes_are_named():
         SpeedIntegrationModel("matern")
     with pytest.raises(ValueError, match="not fitted"):
         SpeedIntegrationModel().predict(states[0][:-1], forces[0])
+
+
+def test_the_noise_floor_holds_on_one_short_noiseless_trial(tmp_path):
+    states, forces = _known_trials(count=1)
+    free = SpeedIntegrationModel("rbf", period=PERIOD, min_noise_std=0.0).fit(states, forces, max_iter=60)
+    floored = SpeedIntegrationModel("rbf", period=PERIOD).fit(states, forces, max_iter=60)
+    assert (free.gp_.noise_std_ < 1e-3).all()                        # the collapse the floor prevents
+    assert (floored.gp_.noise_std_ >= MIN_NOISE_STD).all()
+    floored.save(tmp_path / "model.pt")
+    assert SpeedIntegrationModel.load(tmp_path / "model.pt", "rbf", period=PERIOD).min_noise_std == MIN_NOISE_STD

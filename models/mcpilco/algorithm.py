@@ -32,6 +32,7 @@ class MCPilcoConfig:
     exploration; particles: M; policy_units: RBF units; force_limit [N];
     initial_mean, initial_std: x0 ~ N(μ0, diag(σ0²)) [m, rad, m/s, rad/s]; kernel:
     "rbf+mpk" | "rbf"; mpk_degree; gp_max_iter: L-BFGS iterations of each GP fit;
+    gp_min_noise_std: the floor under the GPs' noise σ_n [m/s, rad/s];
     learning_rate and steps: Adam's for trial 1, then ×learning_rate_decay and
     +steps_increment each trial; dropout: probability of dropping each policy weight at
     each step; l1 [m], l2 [rad]: the cost's length scales; device: of the torch tensors;
@@ -49,6 +50,7 @@ class MCPilcoConfig:
     kernel: str = "rbf+mpk"
     mpk_degree: int = 2
     gp_max_iter: int = 200
+    gp_min_noise_std: float = 0.01
     learning_rate: float = 0.01
     learning_rate_decay: float = 0.8
     steps: int = 500
@@ -126,7 +128,7 @@ def run_mcpilco(config: MCPilcoConfig, system: RealSystem, checkpoint_dir: str |
         _save(result, checkpoint_dir)
     for trial in range(len(result.trials), config.trials + 1):
         result.model = SpeedIntegrationModel(config.kernel, config.mpk_degree, config.period,
-                                             config.device)
+                                             config.device, config.gp_min_noise_std)
         result.model.fit([t.states for t in result.trials], [t.forces for t in result.trials],
                          seed=config.seed, max_iter=config.gp_max_iter)
         learning_rate, steps = config.schedule(trial)

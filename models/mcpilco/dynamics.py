@@ -21,6 +21,8 @@ KERNELS = ("rbf+mpk", "rbf")
 INPUT_DIM = 6
 MPK_INCREMENT = 1e-3       # initial a_p of the MPK (6.28)
 NOISE_STD = 1e-2           # initial σ_n of Δq̇ [m/s, rad/s]
+MIN_NOISE_STD = 1e-2       # floor under σ_n of Δq̇ [m/s, rad/s]: without it σ_n collapses to
+                           # ~1e-5 on one trial's 30 points and the model is overconfident
 
 
 def model_inputs(states: torch.Tensor, forces: torch.Tensor) -> torch.Tensor:
@@ -62,16 +64,17 @@ class SpeedIntegrationModel:
     """GP model of the cart-pole's one-step transition with speed integration (5.9).
 
     kernel: "rbf+mpk" (5.10) or "rbf"; mpk_degree: the MPK's degree; period: T_s [s];
-    device: where the GP lives. Learned: ``gp_`` (an ExactGP with one output a velocity).
+    device: where the GP lives; min_noise_std: the floor under each GP's σ_n [m/s, rad/s]. Learned: ``gp_`` (an ExactGP with one output a velocity).
     """
 
     def __init__(self, kernel: str = "rbf+mpk", mpk_degree: int = 2, period: float = 0.1,
-                 device: torch.device | str | None = None):
+                 device: torch.device | str | None = None, min_noise_std: float = MIN_NOISE_STD):
         if kernel not in KERNELS:
             raise ValueError(f"kernel: expected one of {KERNELS}, got {kernel!r}")
         if not period > 0:
             raise ValueError(f"period: expected > 0 s, got {period}")
         self.kernel, self.mpk_degree, self.period, self.device = kernel, mpk_degree, period, device
+        self.min_noise_std = min_noise_std
         self.gp_: ExactGP | None = None
 
     def fit(self, states: Sequence, forces: Sequence, seed: int = 0, max_iter: int = 200
@@ -79,7 +82,8 @@ class SpeedIntegrationModel:
         """Trains the GPs by marginal likelihood (L-BFGS) on all the trials given."""
         inputs, targets = training_set(states, forces)
         kernel = make_kernel(self.kernel, inputs, targets, self.mpk_degree)
-        self.gp_ = ExactGP(kernel, noise_std=NOISE_STD, device=self.device)
+        self.gp_ = ExactGP(kernel, noise_std=NOISE_STD, device=self.device,
+                           min_noise_std=self.min_noise_std)
         self.gp_.fit(inputs, targets, optimizer="lbfgs", seed=seed, max_iter=max_iter)
         return self
 
@@ -117,8 +121,9 @@ class SpeedIntegrationModel:
     @classmethod
     def load(cls, path: str | Path, kernel: str, mpk_degree: int = 2, period: float = 0.1,
              device: torch.device | str | None = None) -> "SpeedIntegrationModel":
-        model = cls(kernel, mpk_degree, period, device)
-        model.gp_ = ExactGP.load(path, device=device)
+        gp = ExactGP.load(path, device=device)
+        model = cls(kernel, mpk_degree, period, device, gp.min_noise_std)
+        model.gp_ = gp
         return model
 
     def _check_fitted(self) -> None:
