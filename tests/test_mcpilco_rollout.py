@@ -144,3 +144,15 @@ def test_a_nan_rollout_is_redrawn_then_the_policy_reinitialised_with_warnings():
     assert any("re-initialising the policy" in m for m in messages)
     assert log.resets == 1 and log.costs == []
     assert not torch.equal(before, policy.centers)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_initial_policy_pushes_a_few_newtons_both_ways_over_the_visited_states(seed):
+    """Random forces visit |q1| ≲ 1 m, any angle, |q̇1| ≲ 2.5 m/s, |q̇2| ≲ 10 rad/s: there
+    the initial policy's forces span a few newtons, of both signs, far from saturation."""
+    rng = np.random.default_rng(seed)
+    states = torch.tensor(rng.uniform([-1.0, -np.pi, -2.5, -10.0], [1.0, np.pi, 2.5, 10.0], (2000, 4)))
+    forces = RBFPolicy(units=100, seed=seed)(states)
+    assert 2.0 < forces.std() < 7.0
+    assert forces.min() < -4.0 and forces.max() > 4.0
+    assert (forces.abs() > 9.5).double().mean() < 0.15

@@ -53,9 +53,9 @@ class MCPilcoConfig:
     gp_min_noise_std: float = 0.01
     learning_rate: float = 0.01
     learning_rate_decay: float = 0.8
-    steps: int = 500
-    steps_increment: int = 250
-    dropout: float = 0.0
+    steps: int = 300
+    steps_increment: int = 100
+    dropout: float = 0.25
     l1: float = 1.5
     l2: float = 1.0
     device: str = "cpu"

@@ -14,10 +14,14 @@ from torch import nn
 from robogp.models.arrays import DEFAULT_DTYPE
 
 STATE_DIM = 4
-# Half-widths of the box the centres start in, and the initial lengthscales, per feature
-# [m, m/s, rad/s, 1, 1].
+# Half-widths of the box the centres start in, per feature [m, m/s, rad/s, 1, 1], about
+# the range a trial of random forces visits; the initial lengthscales are half of them, so
+# the initial policy varies over the state space. Weights of std 1 give initial forces of a
+# few newtons (std ≈ 3–6 N) that change sign with the state: the particles swing, and the
+# cost, flat at 1 near hanging for l2 = 1 rad, has a gradient from the first step.
 FEATURE_SPAN = (2.0, 4.0, 10.0, 1.0, 1.0)
-INITIAL_WEIGHT_STD = 0.1
+INITIAL_LENGTHSCALE_FRACTION = 0.5
+INITIAL_WEIGHT_STD = 1.0
 
 
 def policy_features(states: torch.Tensor) -> torch.Tensor:
@@ -30,7 +34,8 @@ class RBFPolicy(nn.Module):
     """u = force_limit · tanh(Σ_i w_i exp(−½‖(φ(x) − c_i)/ℓ‖²)) [N], batched over states.
 
     units: RBF centres (100 in the thesis); force_limit [N]; seed: of the initial centres
-    (uniform in ±FEATURE_SPAN) and weights (normal, std INITIAL_WEIGHT_STD).
+    (uniform in ±FEATURE_SPAN) and weights (normal, std INITIAL_WEIGHT_STD); lengthscales
+    start at INITIAL_LENGTHSCALE_FRACTION of the spans.
     """
 
     state_dim = STATE_DIM
@@ -48,12 +53,12 @@ class RBFPolicy(nn.Module):
         self.reset_parameters(torch.Generator().manual_seed(int(seed)))
 
     def reset_parameters(self, generator: torch.Generator) -> None:
-        """Draws fresh centres and weights from `generator`; lengthscales back to the spans."""
+        """Draws fresh centres and weights from `generator`; lengthscales back to their start."""
         span = torch.tensor(FEATURE_SPAN, dtype=DEFAULT_DTYPE)
         with torch.no_grad():
             uniform = torch.rand(self.units, 5, generator=generator, dtype=DEFAULT_DTYPE)
             self.centers.copy_(span * (2.0 * uniform - 1.0))
-            self.raw_lengthscales.copy_(torch.log(span))
+            self.raw_lengthscales.copy_(torch.log(INITIAL_LENGTHSCALE_FRACTION * span))
             self.weights.copy_(INITIAL_WEIGHT_STD * torch.randn(self.units, generator=generator,
                                                                 dtype=DEFAULT_DTYPE))
 
