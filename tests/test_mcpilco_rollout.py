@@ -9,7 +9,7 @@ import torch
 
 from robogp.models.mcpilco import (RBFPolicy, RolloutSetup, SpeedIntegrationModel, estimate_cost,
                                    optimise_policy, rollout)
-from robogp.models.mcpilco.optimise import dropout_mask
+from robogp.models.mcpilco.optimise import annealed_dropout, dropout_mask
 
 SETUP = RolloutSetup((0.0, 0.0, 0.0, 0.0), (0.05, 0.05, 0.05, 0.05), particles=4, horizon=3)
 
@@ -114,6 +114,12 @@ def test_dropout_mask_keeps_the_expected_weight_and_is_seeded():
     assert dropout_mask(10, 0.0, _generator(0)) is None
     with pytest.raises(ValueError, match="dropout"):
         dropout_mask(10, 1.0, _generator(0))
+
+
+def test_dropout_is_annealed_linearly_to_zero_over_the_steps():
+    probabilities = [annealed_dropout(0.25, step, 100) for step in range(100)]
+    assert probabilities[0] == 0.25 and probabilities[50] == pytest.approx(0.125)
+    assert probabilities[-1] == pytest.approx(0.0025) and np.all(np.diff(probabilities) < 0)
 
 
 def test_optimisation_lowers_the_expected_cost(model):

@@ -35,7 +35,7 @@ class MCPilcoConfig:
     gp_min_noise_std: the floor under the GPs' noise σ_n [m/s, rad/s];
     learning_rate and steps: Adam's for trial 1, then ×learning_rate_decay and
     +steps_increment each trial; dropout: probability of dropping each policy weight at
-    each step; l1 [m], l2 [rad]: the cost's length scales; device: of the torch tensors;
+    the first step of each optimisation, falling linearly to 0 by its last; l1 [m], l2 [rad]: the cost's length scales; device: of the torch tensors;
     seed: of everything random in the learner (the real system has its own).
     """
 

@@ -63,10 +63,17 @@ def dropout_mask(units: int, dropout: float, generator: torch.Generator,
     return keep.to(device=device, dtype=DEFAULT_DTYPE) / (1.0 - dropout)
 
 
+def annealed_dropout(dropout: float, step: int, steps: int) -> float:
+    """The dropout probability at `step` (0-based) of `steps`: `dropout` at the first step,
+    falling linearly towards 0 at the last, so the policy settles on the final steps."""
+    return dropout * (1.0 - step / steps)
+
+
 def optimise_policy(model: SpeedIntegrationModel, policy: RBFPolicy, setup: RolloutSetup,
                     steps: int, learning_rate: float, generator: torch.Generator,
                     dropout: float = 0.0, progress: bool = False) -> OptimisationLog:
-    """`steps` Adam updates of the policy on fresh particles each step; returns the log.
+    """`steps` Adam updates of the policy on fresh particles each step, with policy dropout
+    annealed from `dropout` to 0 (`annealed_dropout`); returns the log.
 
     A non-finite Ĵ is drawn again with new particles; if that fails too, the policy is
     re-initialised from `generator` (both with a warning) and the step is skipped.
@@ -74,9 +81,10 @@ def optimise_policy(model: SpeedIntegrationModel, policy: RBFPolicy, setup: Roll
     log = OptimisationLog()
     optimiser = torch.optim.Adam(policy.parameters(), lr=learning_rate)
     start = time.perf_counter()
-    for _ in tqdm(range(steps), desc="policy", disable=not progress, leave=False):
+    for step in tqdm(range(steps), desc="policy", disable=not progress, leave=False):
         tic = time.perf_counter()
-        mask = dropout_mask(policy.units, dropout, generator, policy.weights.device)
+        mask = dropout_mask(policy.units, annealed_dropout(dropout, step, steps), generator,
+                            policy.weights.device)
         cost = _finite_cost(model, policy, setup, generator, mask)
         if cost is None:
             warnings.warn("the particle rollout stayed non-finite: re-initialising the policy",
