@@ -58,9 +58,10 @@ class ExactGP:
 
     kernel: the covariance of every output (copied per output, never mutated);
     noise_std: the initial σ_n (scalar or one per output), trained unless
-    ``learn_noise=False``; min_noise_std: a floor added under the trained σ_n² (σ_n² =
-    min_noise_std² + exp(raw)), so the noise cannot collapse on few points; mean: None (zero), a constant per output, or a torch function
-    (N, D) → (N,) or (N, P); device: where tensors live (float64 by default).
+    ``learn_noise=False``; min_noise_std: a floor under the trained noise (σ_n² =
+    min_noise_std² + exp(raw)), so that it cannot collapse on few points; mean: None
+    (zero), a constant per output, or a torch function (N, D) → (N,) or (N, P); device:
+    where tensors live (float64 by default).
     Learned state after `fit`: ``X_``, ``Y_``, ``hyper_`` (kernels_ and noise), ``L_``
     (P, N, N) and ``alpha_`` (P, N).
     """
