@@ -3,6 +3,7 @@
 import re
 
 import pytest
+import torch
 
 
 def docstring_ports(system_class) -> tuple[list[str], list[str]]:
@@ -29,3 +30,12 @@ def assert_ports_match_docstring():
         assert declared_ports(system) == docstring_ports(type(system))
         assert f"name: {type(system).__name__}" in type(system).__doc__
     return check
+
+
+@pytest.fixture(scope="module")
+def one_torch_thread():
+    """Small GPs train faster on one thread than on oversubscribed cores."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)

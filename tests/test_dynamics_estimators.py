@@ -14,13 +14,7 @@ from robogp.models.robots import scara_urdf_text
 SCARA_TYPES = ("revolute", "revolute", "prismatic", "revolute")
 
 
-@pytest.fixture(scope="module", autouse=True)
-def one_torch_thread():
-    """Small GPs train faster on one thread than on oversubscribed cores."""
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")

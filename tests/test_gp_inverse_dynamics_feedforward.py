@@ -4,7 +4,6 @@ the UR10 loop, where GIP feed-forward plus PD tracks better than PD alone."""
 
 import numpy as np
 import pytest
-import torch
 
 from robogp.diagrams.datasets import generate_dataset
 from robogp.diagrams.inverse_dynamics_loop import TrackingConfig, compare_tracking, motor_torque
@@ -15,12 +14,7 @@ from robogp.systems.gp_inverse_dynamics_feedforward import GPInverseDynamicsFeed
 SCARA_TYPES = ("revolute", "revolute", "prismatic", "revolute")
 
 
-@pytest.fixture(scope="module", autouse=True)
-def one_torch_thread():
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(previous)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.fixture(scope="module")

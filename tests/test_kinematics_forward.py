@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-import torch
 
 from robogp.models.kinematics import GPForwardKinematics, KinematicStructure, identify_structure
 from robogp.models.kinematics.control import ControllerConfig, solve_joint_positions
@@ -12,8 +11,7 @@ SEED = 1                    # a chain with both joint types: R R P R R
 
 
 @pytest.fixture(scope="module")
-def model():
-    torch.set_num_threads(1)
+def model(one_torch_thread):
     chain = random_chain(6, SEED)
     rng = np.random.default_rng(0)
     q = rng.uniform(-1.0, 1.0, (260, 5))

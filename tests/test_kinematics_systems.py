@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-import torch
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import Simulator
@@ -29,9 +28,8 @@ def chain_plant():
 
 
 @pytest.fixture(scope="module")
-def learned():
+def learned(one_torch_thread):
     """A StructureIdentifier fed 60 samples of a random chain, identified and with its FK."""
-    torch.set_num_threads(1)
     chain = random_chain(4, CHAIN_SEED)
     q = np.random.default_rng(0).uniform(-1.0, 1.0, (60, 3))
     poses = chain.marker_poses(q)
