@@ -162,7 +162,8 @@ def run(options: BenchOptions) -> BenchReport:
     metrics["cholesky_path"] = cholesky_path_overhead(cfg)
     figures = [plot_setups(metrics, Path(options.out) / "volterra_setups.png"),
                plot_wiener(metrics, Path(options.out) / "volterra_wiener.png")]
-    return BenchReport(headline=headline(metrics, cfg), metrics=metrics, config=asdict(cfg),
+    head = {**headline(metrics, cfg), "workers": options.workers}
+    return BenchReport(headline=head, metrics=metrics, config=asdict(cfg),
                        figures=[str(path) for path in figures])
 
 
