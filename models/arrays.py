@@ -32,7 +32,10 @@ def as_tensor(
         tensor = value.to(device=device, dtype=dtype)
     else:
         try:
-            tensor = torch.as_tensor(np.asarray(value, dtype=np.float64), dtype=dtype, device=device)
+            array = np.asarray(value, dtype=np.float64)
+            if not array.flags.writeable:                      # e.g. a Drake log's data()
+                array = array.copy()
+            tensor = torch.as_tensor(array, dtype=dtype, device=device)
         except (TypeError, ValueError) as error:
             raise ValueError(f"{name} must be a numeric array, got {type(value).__name__}") from error
     if tensor.ndim not in allowed:

@@ -1,5 +1,7 @@
 """ExactGP: scikit-learn cross-check, batching, training, gradients, saving, bad input."""
 
+import warnings
+
 import numpy as np
 import pytest
 import torch
@@ -199,3 +201,15 @@ def test_a_noise_floor_holds_through_training_and_saving(tmp_path):
     assert float(ExactGP.load(tmp_path / "gp.pt").noise_std_[0]) == float(floored.noise_std_[0])
     with pytest.raises(ValueError, match="min_noise_std"):
         ExactGP(RBF(2), min_noise_std=-1.0)
+
+
+def test_read_only_arrays_such_as_drake_logs_are_taken_without_a_warning():
+    from robogp.models.arrays import as_tensor
+
+    array = np.arange(6.0).reshape(3, 2)
+    array.flags.writeable = False
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        tensor = as_tensor(array, "X", 2)
+    tensor[0, 0] = 10.0
+    assert array[0, 0] == 0.0
