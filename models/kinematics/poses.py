@@ -57,7 +57,8 @@ def rotation_to_ypr(R) -> np.ndarray:
 def ypr_to_rotation(o) -> np.ndarray:
     """R_z(γ) R_y(β) R_x(α) (…, 3, 3) of angles o = [γ, β, α] (…, 3) [rad]."""
     o = np.asarray(o, dtype=np.float64)
-    (cg, cb, ca), (sg, sb, sa) = np.cos(np.moveaxis(o, -1, 0)), np.sin(np.moveaxis(o, -1, 0))
+    c, s = np.cos(o), np.sin(o)
+    (cg, cb, ca), (sg, sb, sa) = (c[..., 0], c[..., 1], c[..., 2]), (s[..., 0], s[..., 1], s[..., 2])
     R = np.empty(o.shape[:-1] + (3, 3))
     R[..., 0, 0], R[..., 0, 1], R[..., 0, 2] = cg * cb, cg * sb * sa - sg * ca, cg * sb * ca + sg * sa
     R[..., 1, 0], R[..., 1, 1], R[..., 1, 2] = sg * cb, sg * sb * sa + cg * ca, sg * sb * ca - cg * sa
@@ -74,5 +75,5 @@ def rot_z(angle) -> np.ndarray:
 
 
 def wrap_angle(angle):
-    """mod(angle + π, 2π) − π: the angle residual of (2.19) [rad]."""
-    return np.mod(angle + np.pi, 2 * np.pi) - np.pi
+    """mod(angle + π, 2π) − π in [−π, π): the angle residual of (2.19) [rad]."""
+    return angle - 2 * np.pi * np.floor((np.asarray(angle) + np.pi) / (2 * np.pi))

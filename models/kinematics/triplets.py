@@ -21,6 +21,9 @@ from .poses import relative_poses, rot_z, rotation_to_ypr, wrap_angle, ypr_to_ro
 
 NOT_EVALUATED = float("nan")
 FD_STEP = 1e-7                     # finite-difference step of the (2.19) Jacobian [rad]
+ENTRY_ROWS, ENTRY_COLUMNS = [0, 1, 2, 2, 2], [0, 0, 0, 1, 2]   # R11, R21, R31, R32, R33 of (2.20)
+SEARCH_FRAMES = 200                # frames the starts of (2.19) are solved on, before the refinement
+REPEAT_TOLERANCE = 1e-4           # two starts at this relative f_r difference found the same minimum
 
 
 @dataclass(frozen=True)
@@ -75,32 +78,67 @@ def revolute_linear_fit(l: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, float
 
 
 def revolute_nonlinear_fit(R: np.ndarray, q: np.ndarray, starts: int = 4,
-                           rng: np.random.Generator | None = None) -> tuple[np.ndarray, float]:
+                           rng: np.random.Generator | None = None, good_enough: float = 0.0) -> tuple[np.ndarray, float]:
     """[o₁, o₂] of (2.19), R_t ≈ R(o₁) R_z(q_t) R(o₂), and f_r of the wrapped angle residuals [rad].
 
-    Starts: one from the rotation axis of R_t R_0ᵀ (exact without noise), then `starts` − 1
-    uniformly random angle pairs from `rng`; the best local solution is kept.
+    Starts: one from the rotation axis of R_t R_0ᵀ (exact without noise), then up to
+    `starts` − 1 uniformly random angle pairs from `rng`, each solved on at most
+    SEARCH_FRAMES evenly spaced frames. The search stops at the first start whose f_r is
+    below `good_enough` [rad], or when a start ends at the best f_r found so far again
+    (relative difference below REPEAT_TOLERANCE: the minimum is taken to be global); the
+    best is then refined on all frames.
     """
     rng = np.random.default_rng(0) if rng is None else rng
-    measured, Rz = rotation_to_ypr(R), rot_z(q)
+    subset = np.unique(np.linspace(0, q.size - 1, min(q.size, SEARCH_FRAMES)).astype(int))
+    best_theta, best_score = None, np.inf
+    for start in range(max(starts, 1)):
+        guess = _axis_start(R, q) if start == 0 else rng.uniform(-np.pi, np.pi, 6)
+        theta, score = _solve_angles(R[subset], q[subset], guess)
+        repeated = abs(score - best_score) < REPEAT_TOLERANCE * best_score
+        if score < best_score:
+            best_theta, best_score = theta, score
+        if best_score < good_enough or repeated:
+            break
+    if subset.size == q.size:
+        return best_theta, best_score
+    return _solve_angles(R, q, best_theta)
+
+
+def _solve_angles(R: np.ndarray, q: np.ndarray, guess: np.ndarray) -> tuple[np.ndarray, float]:
+    """The local least-squares solution of (2.19) from `guess` (6,), and its f_r [rad]."""
+    measured, cos_q, sin_q = rotation_to_ypr(R), np.cos(q), np.sin(q)
 
     def residuals(thetas):                                   # (P, 6) -> (P, 3T), batched
-        predicted = ypr_to_rotation(thetas[:, None, :3]) @ Rz @ ypr_to_rotation(thetas[:, None, 3:])
-        return wrap_angle(measured - rotation_to_ypr(predicted)).reshape(len(thetas), -1)
+        entries = _chain_entries(ypr_to_rotation(thetas[:, :3]), ypr_to_rotation(thetas[:, 3:]), cos_q, sin_q)
+        return wrap_angle(measured - _ypr_of_entries(entries)).reshape(len(thetas), -1)
 
     def jacobian(theta):                                     # forward differences in one batch
         values = residuals(theta + np.vstack([np.zeros(6), FD_STEP * np.eye(6)]))
         return wrap_angle(values[1:] - values[0]).T / FD_STEP
 
-    guesses = [_axis_start(R, q)] + [rng.uniform(-np.pi, np.pi, 6) for _ in range(max(starts - 1, 0))]
-    best_theta, best_score = guesses[0], np.inf
-    for guess in guesses:
-        solution = least_squares(lambda theta: residuals(theta[None])[0], guess, jac=jacobian,
-                                 method="lm" if q.size >= 2 else "trf")
-        score = rms(solution.fun)
-        if score < best_score:
-            best_theta, best_score = solution.x, score
-    return best_theta, best_score
+    solution = least_squares(lambda theta: residuals(theta[None])[0], guess, jac=jacobian,
+                             method="lm" if q.size >= 2 else "trf")
+    return solution.x, rms(solution.fun)
+
+
+def _chain_entries(R1: np.ndarray, R2: np.ndarray, cos_q: np.ndarray, sin_q: np.ndarray) -> np.ndarray:
+    """Entries R11, R21, R31, R32, R33 (P, T, 5) of R1 R_z(q_t) R2 for R1, R2 (P, 3, 3).
+
+    R_z(q) = cos q (e₁e₁ᵀ + e₂e₂ᵀ) + sin q (e₂e₁ᵀ − e₁e₂ᵀ) + e₃e₃ᵀ, so each entry is
+    a_ij cos q_t + b_ij sin q_t + c_ij with constants a, b, c: O(T) work, no T products.
+    """
+    u, v = R1[:, ENTRY_ROWS], R2[:, :, ENTRY_COLUMNS]                      # (P, 5, 3), (P, 3, 5)
+    a = u[:, :, 0] * v[:, 0] + u[:, :, 1] * v[:, 1]
+    b = u[:, :, 1] * v[:, 0] - u[:, :, 0] * v[:, 1]
+    c = u[:, :, 2] * v[:, 2]
+    return a[:, None] * cos_q[None, :, None] + b[:, None] * sin_q[None, :, None] + c[:, None]
+
+
+def _ypr_of_entries(r: np.ndarray) -> np.ndarray:
+    """[γ, β, α] (…, 3) [rad] by (2.20) from the entries R11, R21, R31, R32, R33 (…, 5)."""
+    yaw = np.arctan2(r[..., 1], r[..., 0])
+    pitch = np.arctan2(-r[..., 2], np.hypot(r[..., 3], r[..., 4]))
+    return np.stack([yaw, pitch, np.arctan2(r[..., 3], r[..., 4])], axis=-1)
 
 
 def _axis_start(R: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -138,7 +176,7 @@ def score_triplet(poses: np.ndarray, seen: np.ndarray, q: np.ndarray, i1: int, i
     _, linear = revolute_linear_fit(l, R)
     nonlinear = NOT_EVALUATED
     if every_test or linear < xi_t:
-        _, nonlinear = revolute_nonlinear_fit(R, qk, starts, rng)
+        _, nonlinear = revolute_nonlinear_fit(R, qk, starts, rng, good_enough=xi_o)
     if prismatic < xi_t and rotation_variance < xi_r:
         verdict = "prismatic"
     elif linear < xi_t and nonlinear < xi_o:
