@@ -15,7 +15,7 @@ import torch
 
 from robogp.models.arrays import DEFAULT_DTYPE, as_tensor, like_input
 from robogp.models.gp import ExactGP
-from robogp.models.kernels import MPK, RBF, Kernel
+from robogp.models.kernels import MPK, RBF, Kernel, Sum
 
 KERNELS = ("rbf+mpk", "rbf")
 INPUT_DIM = 6
@@ -60,6 +60,63 @@ def training_set(states: Sequence, forces: Sequence) -> tuple[torch.Tensor, torc
     return torch.cat(inputs), torch.cat(targets)
 
 
+class FusedPosterior:
+    """The fitted GPs' posterior (5.3)–(5.4) for both velocities in a few batched tensor
+    ops, for the particle loop: RBF (5.2) plus, when present, the inhomogeneous MPK
+    (5.10), with the hyperparameters and L⁻¹ (Γ = L Lᵀ) frozen at construction. Equal to
+    ``ExactGP.posterior`` (zero prior mean) but several times cheaper per step.
+    """
+
+    def __init__(self, gp: ExactGP):
+        if gp.mean is not None:
+            raise ValueError("FusedPosterior: expected a GP with a zero prior mean")
+        with torch.no_grad():
+            rbfs, mpks = zip(*(_rbf_and_mpk(kernel) for kernel in gp.kernels_))
+            x = gp.X_                                                           # (N, 6)
+            self.inverse_lengthscales = torch.stack([1.0 / k.lengthscales for k in rbfs])[:, None]
+            self.rbf_variance = torch.stack([k.variance for k in rbfs])[:, None, None]   # (P, 1, 1)
+            whitened = x * self.inverse_lengthscales                            # (P, N, 6)
+            self.whitened_t = whitened.transpose(-1, -2)                        # (P, 6, N)
+            self.whitened_norms = (whitened ** 2).sum(-1)[:, None]              # (P, 1, N)
+            self.alpha = gp.alpha_[..., None]                                   # (P, N, 1)
+            identity = torch.eye(x.shape[0], dtype=x.dtype, device=x.device)
+            inverse_l = torch.linalg.solve_triangular(gp.L_, identity, upper=False)
+            self.inverse_cholesky_t = inverse_l.transpose(-1, -2)               # L⁻ᵀ (P, N, N)
+            self.has_mpk = mpks[0] is not None
+            if self.has_mpk:
+                weights = torch.stack([k.factor_weights for k in mpks])         # (P, R, 7)
+                self.mpk_constants = weights[..., 0][:, :, None, None]          # (P, R, 1, 1)
+                self.mpk_weights_t = weights[..., 1:].transpose(-1, -2)         # (P, 6, R)
+                self.mpk_train = (x * weights[:, :, None, 1:]).transpose(-1, -2)  # (P, R, 6, N)
+
+    def __call__(self, inputs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Latent mean and variance (M, P) at model inputs (M, 6); differentiable."""
+        whitened = inputs * self.inverse_lengthscales                          # (P, M, 6)
+        squared = ((whitened ** 2).sum(-1, keepdim=True) + self.whitened_norms
+                   - 2.0 * whitened @ self.whitened_t)                         # (P, M, N)
+        cross = self.rbf_variance * torch.exp(-0.5 * squared.clamp_min(0.0))
+        prior = self.rbf_variance[:, :, 0]                                      # (P, 1)
+        if self.has_mpk:
+            cross = cross + (self.mpk_constants + inputs @ self.mpk_train).prod(1)
+            prior = prior + (self.mpk_constants[:, :, 0, 0][:, None]
+                             + (inputs ** 2) @ self.mpk_weights_t).prod(-1)      # (P, M)
+        mean = (cross @ self.alpha)[..., 0]
+        variance = prior - ((cross @ self.inverse_cholesky_t) ** 2).sum(-1)     # k Γ⁻¹ kᵀ = ‖L⁻¹ kᵀ‖²
+        return mean.T, variance.T.clamp_min(0.0)
+
+
+def _rbf_and_mpk(kernel: Kernel) -> tuple[RBF, MPK | None]:
+    """The RBF and MPK terms of a kernel built by `make_kernel`."""
+    terms = tuple(kernel.kernels) if isinstance(kernel, Sum) else (kernel,)
+    rbf = [k for k in terms if isinstance(k, RBF) and k.covariance == "diagonal"]
+    mpk = [k for k in terms if isinstance(k, MPK) and k.inhomogeneous]
+    if len(rbf) != 1 or len(mpk) > 1 or len(terms) != len(rbf) + len(mpk) or any(
+            k.active is not None for k in terms):
+        raise ValueError(f"FusedPosterior: expected RBF or RBF + inhomogeneous MPK on all "
+                         f"columns, got {kernel.spec()}")
+    return rbf[0], mpk[0] if mpk else None
+
+
 class SpeedIntegrationModel:
     """GP model of the cart-pole's one-step transition with speed integration (5.9).
 
@@ -76,6 +133,7 @@ class SpeedIntegrationModel:
         self.kernel, self.mpk_degree, self.period, self.device = kernel, mpk_degree, period, device
         self.min_noise_std = min_noise_std
         self.gp_: ExactGP | None = None
+        self._posterior: FusedPosterior | None = None
 
     def fit(self, states: Sequence, forces: Sequence, seed: int = 0, max_iter: int = 200
             ) -> "SpeedIntegrationModel":
@@ -85,13 +143,16 @@ class SpeedIntegrationModel:
         self.gp_ = ExactGP(kernel, noise_std=NOISE_STD, device=self.device,
                            min_noise_std=self.min_noise_std)
         self.gp_.fit(inputs, targets, optimizer="lbfgs", seed=seed, max_iter=max_iter)
+        self._posterior = None
         return self
 
     def velocity_change(self, states: torch.Tensor, forces: torch.Tensor
                         ) -> tuple[torch.Tensor, torch.Tensor]:
         """Mean and variance of Δq̇ (M, 2) at states (M, 4) and forces (M,); differentiable."""
         self._check_fitted()
-        return self.gp_.posterior(model_inputs(states, forces))
+        if self._posterior is None:
+            self._posterior = FusedPosterior(self.gp_)
+        return self._posterior(model_inputs(states, forces))
 
     def step(self, states: torch.Tensor, forces: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
         """Next states (M, 4): Δq̇ = mean + std · noise (reparameterisation, noise (M, 2)
