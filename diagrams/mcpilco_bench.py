@@ -82,7 +82,7 @@ def seed_run(seed: int, config: dict, checkpoints: str, resume: bool, keep_parti
                        "step_s_median": float(np.median(log.step_seconds)) if log.step_seconds else math.nan,
                        "cost_first": log.costs[0] if log.costs else math.nan,
                        "cost_last": float(np.mean(log.costs[-10:])) if log.costs else math.nan,
-                       "resets": log.resets})
+                       "resets": log.resets, "kept_step": log.kept_step})
     timing_setup = replace(learner.rollout_setup(cfg.timing_particles), horizon=cfg.timing_horizon)
     step_times = time_optimisation_step(result.model, result.policy, timing_setup,
                                         cfg.timing_repeats, seed)
@@ -191,7 +191,7 @@ def headline(metrics: dict, options: BenchOptions) -> dict:
     head = {"seeds": metrics["seeds_ok"]}
     for seconds in (3, 6, 9, 12):
         group = metrics["experience"].get(f"{seconds:g}", {})
-        head[f"success_{seconds}s"] = group.get("success_percent", math.nan)
+        head[f"success_{seconds}s"] = group.get("success_percent", math.nan) / 100.0   # a fraction
         head[f"time_up_{seconds}s"] = group.get("time_up_mean", math.nan)
         head[f"cart_distance_{seconds}s"] = group.get("cart_distance_mean", math.nan)
     for seconds in (3, 6, 9, 12):

@@ -43,7 +43,7 @@ class CartPoleTrialConfig:
     duration: float = 3.0
     measurement_noise_std: float = 0.01
     initial_mean: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 0.0])
-    initial_std: list[float] = field(default_factory=lambda: [0.05, 0.05, 0.05, 0.05])
+    initial_std: list[float] = field(default_factory=lambda: [0.1, 0.1, 0.1, 0.1])
     accuracy: float = 1e-8
     seed: int = 0
 

@@ -18,7 +18,8 @@ import numpy as np
 import torch
 
 from robogp.models.mcpilco.dynamics import SpeedIntegrationModel
-from robogp.models.mcpilco.optimise import OptimisationLog, RolloutSetup, optimise_policy
+from robogp.models.mcpilco.optimise import (Monitoring, OptimisationLog, RolloutSetup,
+                                            optimise_policy)
 from robogp.models.mcpilco.policy import RBFPolicy
 
 CHECKPOINT_FORMAT = 1
@@ -35,8 +36,12 @@ class MCPilcoConfig:
     gp_min_noise_std: the floor under the GPs' noise σ_n [m/s, rad/s];
     learning_rate and steps: Adam's for trial 1, then ×learning_rate_decay and
     +steps_increment each trial; dropout: probability of dropping each policy weight at
-    the first step of each optimisation, falling linearly to 0 by its last; l1 [m], l2 [rad]: the cost's length scales; device: of the torch tensors;
-    seed: of everything random in the learner (the real system has its own).
+    the first step of each optimisation, falling linearly to 0 by its last; check_every,
+    patience: the monitoring of each optimisation (`Monitoring`: the policy of the lowest
+    Ĵ checked is kept, and it stops after `patience` steps without a new lowest); l1 [m],
+    l2 [rad]: the cost's length scales; device: of the torch tensors; seed: of everything
+    random in the learner (the real system has its own).
+    x0's distribution is PILCO's cart-pole one (μ0 = 0, σ0 = 0.1 in every component).
     """
 
     period: float = 0.1
@@ -46,7 +51,7 @@ class MCPilcoConfig:
     policy_units: int = 100
     force_limit: float = 10.0
     initial_mean: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 0.0])
-    initial_std: list[float] = field(default_factory=lambda: [0.05, 0.05, 0.05, 0.05])
+    initial_std: list[float] = field(default_factory=lambda: [0.1, 0.1, 0.1, 0.1])
     kernel: str = "rbf+mpk"
     mpk_degree: int = 2
     gp_max_iter: int = 200
@@ -56,6 +61,8 @@ class MCPilcoConfig:
     steps: int = 300
     steps_increment: int = 100
     dropout: float = 0.25
+    check_every: int = 20
+    patience: int | None = 200
     l1: float = 1.5
     l2: float = 1.0
     device: str = "cpu"
@@ -134,7 +141,8 @@ def run_mcpilco(config: MCPilcoConfig, system: RealSystem, checkpoint_dir: str |
         learning_rate, steps = config.schedule(trial)
         generator = torch.Generator().manual_seed(trial_seed(config.seed, trial))
         result.logs.append(optimise_policy(result.model, result.policy, config.rollout_setup(),
-                                           steps, learning_rate, generator, config.dropout, progress))
+                                           steps, learning_rate, generator, config.dropout, progress,
+                                           Monitoring(config.check_every, config.patience)))
         result.trials.append(system(trial, result.policy))
         _save(result, checkpoint_dir)
     return result

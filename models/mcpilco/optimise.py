@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -33,14 +34,28 @@ class RolloutSetup:
     device: str | None = None
 
 
+@dataclass(frozen=True)
+class Monitoring:
+    """How the optimisation is watched: every `check_every` steps Ĵ is estimated without
+    dropout on one fixed draw of particles (the same at every check), the policy of the
+    lowest such Ĵ is kept and returned, and the optimisation stops once `patience` steps
+    have passed without a new lowest (None: never early)."""
+
+    check_every: int = 20
+    patience: int | None = 200
+
+
 @dataclass
 class OptimisationLog:
-    """Ĵ before each step, each step's wall time [s], the total [s], policy re-initialisations."""
+    """Ĵ before each step, each step's wall time [s], the total [s], policy
+    re-initialisations; the monitoring checks (step, Ĵ) and the step of the policy kept."""
 
     costs: list[float] = field(default_factory=list)
     step_seconds: list[float] = field(default_factory=list)
     total_seconds: float = 0.0
     resets: int = 0
+    checks: list[tuple[int, float]] = field(default_factory=list)
+    kept_step: int = 0
 
 
 def estimate_cost(model: SpeedIntegrationModel, policy: RBFPolicy, setup: RolloutSetup,
@@ -71,17 +86,25 @@ def annealed_dropout(dropout: float, step: int, steps: int) -> float:
 
 def optimise_policy(model: SpeedIntegrationModel, policy: RBFPolicy, setup: RolloutSetup,
                     steps: int, learning_rate: float, generator: torch.Generator,
-                    dropout: float = 0.0, progress: bool = False) -> OptimisationLog:
-    """`steps` Adam updates of the policy on fresh particles each step, with policy dropout
-    annealed from `dropout` to 0 (`annealed_dropout`); returns the log.
+                    dropout: float = 0.0, progress: bool = False,
+                    monitoring: Monitoring = Monitoring()) -> OptimisationLog:
+    """Up to `steps` Adam updates of the policy on fresh particles each step, with policy
+    dropout annealed from `dropout` to 0 (`annealed_dropout`), watched by `monitoring`;
+    leaves `policy` at the best policy checked and returns the log.
 
     A non-finite Ĵ is drawn again with new particles; if that fails too, the policy is
     re-initialised from `generator` (both with a warning) and the step is skipped.
     """
     log = OptimisationLog()
     optimiser = torch.optim.Adam(policy.parameters(), lr=learning_rate)
+    check_seed = int(torch.randint(2 ** 62, (1,), generator=generator))
+    best = _Best(policy)
     start = time.perf_counter()
     for step in tqdm(range(steps), desc="policy", disable=not progress, leave=False):
+        if step % monitoring.check_every == 0:
+            _check(model, policy, setup, check_seed, step, log, best)
+            if monitoring.patience is not None and step - best.step >= monitoring.patience:
+                break
         tic = time.perf_counter()
         mask = dropout_mask(policy.units, annealed_dropout(dropout, step, steps), generator,
                             policy.weights.device)
@@ -98,8 +121,29 @@ def optimise_policy(model: SpeedIntegrationModel, policy: RBFPolicy, setup: Roll
         optimiser.step()
         log.costs.append(cost.item())
         log.step_seconds.append(time.perf_counter() - tic)
+    else:
+        _check(model, policy, setup, check_seed, steps, log, best)
+    if best.value < float("inf"):                             # else no check was finite
+        policy.load_state_dict(best.state)
+    log.kept_step = best.step
     log.total_seconds = time.perf_counter() - start
     return log
+
+
+class _Best:
+    """The policy parameters of the lowest monitoring Ĵ so far, and their step."""
+
+    def __init__(self, policy: RBFPolicy):
+        self.value, self.step, self.state = float("inf"), 0, copy.deepcopy(policy.state_dict())
+
+
+def _check(model, policy, setup, seed: int, step: int, log: OptimisationLog, best: _Best) -> None:
+    """Ĵ without dropout on the fixed particles of `seed`; remembers the policy if lowest."""
+    with torch.no_grad():
+        value = estimate_cost(model, policy, setup, torch.Generator().manual_seed(seed)).item()
+    log.checks.append((step, value))
+    if value < best.value:                                    # NaN never replaces the best
+        best.value, best.step, best.state = value, step, copy.deepcopy(policy.state_dict())
 
 
 def _finite_cost(model, policy, setup, generator, mask) -> torch.Tensor | None:
@@ -118,9 +162,9 @@ def time_optimisation_step(model: SpeedIntegrationModel, policy: RBFPolicy, setu
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        copy = RBFPolicy(policy.units, policy.force_limit).to(policy.weights.device)
-        copy.load_state_dict(policy.state_dict())
-        log = optimise_policy(model, copy, setup, repeats + 1, 1e-3,
+        timed = RBFPolicy(policy.units, policy.force_limit).to(policy.weights.device)
+        timed.load_state_dict(policy.state_dict())
+        log = optimise_policy(model, timed, setup, repeats + 1, 1e-3,
                               torch.Generator().manual_seed(int(seed)))
     finally:
         torch.set_num_threads(threads)
