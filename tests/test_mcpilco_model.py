@@ -10,7 +10,7 @@ import torch
 from robogp.models.gp import ExactGP
 from robogp.models.kernels import MPK, RBF
 from robogp.models.mcpilco import SpeedIntegrationModel, model_inputs, swing_up_cost, trial_metrics
-from robogp.models.mcpilco.dynamics import MIN_NOISE_STD, training_set
+from robogp.models.mcpilco.dynamics import MIN_NOISE_STD, FusedPosterior, training_set
 
 PERIOD = 0.1
 # Δq̇ = A x̃ with x̃ = [q1, q̇1, q̇2, cos q2, sin q2, u]: a transition the model can learn exactly.
@@ -71,6 +71,21 @@ def test_gp_posterior_equals_predict_and_differentiates_inputs_only():
     mean[:, 1].sum().backward()
     np.testing.assert_allclose(xq.grad.numpy(), gp.mean_gradient(xq.detach().numpy())[:, 1], atol=1e-10)
     assert all(p.grad is None for p in gp.hyper_.parameters())
+
+
+@pytest.mark.parametrize("kernel", ["rbf+mpk", "rbf"])
+def test_fused_posterior_equals_the_gp_posterior_and_its_input_gradient(kernel):
+    states, forces = _known_trials(count=2)
+    model = SpeedIntegrationModel(kernel, mpk_degree=2, period=PERIOD).fit(states, forces, max_iter=30)
+    rng = np.random.default_rng(3)
+    xq = torch.tensor(np.column_stack([rng.normal(0, 1, (9, 5)), rng.uniform(-10, 10, 9)]),
+                      requires_grad=True)
+    fused, reference = FusedPosterior(model.gp_)(xq), model.gp_.posterior(xq)
+    for ours, theirs in zip(fused, reference):
+        torch.testing.assert_close(ours, theirs, rtol=1e-9, atol=1e-10)
+    grads = [torch.autograd.grad((m * torch.tensor([1.0, -2.0]) + v).sum(), xq)[0]
+             for m, v in (fused, reference)]
+    torch.testing.assert_close(grads[0], grads[1], rtol=1e-8, atol=1e-9)
 
 
 def test_speed_integration_predicts_a_known_transition_in_one_step():

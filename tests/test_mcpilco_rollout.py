@@ -9,7 +9,7 @@ import torch
 
 from robogp.models.mcpilco import (RBFPolicy, RolloutSetup, SpeedIntegrationModel, estimate_cost,
                                    optimise_policy, rollout)
-from robogp.models.mcpilco.optimise import annealed_dropout, dropout_mask
+from robogp.models.mcpilco.optimise import Monitoring, annealed_dropout, dropout_mask
 
 SETUP = RolloutSetup((0.0, 0.0, 0.0, 0.0), (0.05, 0.05, 0.05, 0.05), particles=4, horizon=3)
 
@@ -130,6 +130,29 @@ def test_optimisation_lowers_the_expected_cost(model):
     after = estimate_cost(model, policy, setup, _generator(9)).item()
     assert len(log.costs) == len(log.step_seconds) == 30 and log.resets == 0
     assert after < before
+
+
+def test_the_policy_kept_is_the_lowest_monitoring_check(model):
+    """An over-large learning rate makes Ĵ jump about; the policy returned is the one of
+    the lowest check, re-evaluated on the checks' fixed particles."""
+    policy = RBFPolicy(units=10, seed=2)
+    setup = RolloutSetup((0.0,) * 4, (0.01,) * 4, particles=10, horizon=8)
+    log = optimise_policy(model, policy, setup, 40, 2.0, _generator(4), dropout=0.2,
+                          monitoring=Monitoring(check_every=5, patience=None))
+    steps, values = zip(*log.checks)
+    assert steps == tuple(range(0, 41, 5)) and len(log.costs) == 40
+    assert log.kept_step == steps[int(np.argmin(values))]
+    check_seed = int(torch.randint(2 ** 62, (1,), generator=_generator(4)))
+    again = estimate_cost(model, policy, setup, _generator(check_seed)).item()
+    assert again == pytest.approx(min(values), rel=1e-12)
+
+
+def test_the_optimisation_stops_after_patience_steps_without_a_new_lowest(model):
+    policy = RBFPolicy(units=10, seed=2)
+    setup = RolloutSetup((0.0,) * 4, (0.01,) * 4, particles=10, horizon=8)
+    log = optimise_policy(model, policy, setup, 100, 0.0, _generator(4),       # Ĵ never falls
+                          monitoring=Monitoring(check_every=10, patience=30))
+    assert len(log.costs) == 30 and log.kept_step == 0 and log.checks[-1][0] == 30
 
 
 class _NaNModel:
