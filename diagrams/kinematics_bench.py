@@ -3,10 +3,13 @@
 Monte Carlo (§2.6.1): random chains, n = 6, T = 50 samples of 10-sinusoid joint signals;
 every (unordered marker pair, joint) triplet scored by the three tests, noiseless, and
 the chain identified again through the ideal camera's noise model. UR10 (§2.6.2–2.6.4):
-marker poses from the DH model plus that noise; samples until every triplet is correct;
-FK GP on 100 random samples; the controller (2.24) to random targets, reached poses
-measured by the same model, then again after adding them to the data. Not yet here: the
-rendered-camera UR10 run (camera_* keys are NaN).
+D_tr (2103 samples) and D_test (2121) through the same 25 random way-points in another
+order, marker poses measured by the rendered camera (`--quick`: the DH model plus the
+ideal camera's noise); the structure from growing prefixes of D_tr; the FK GP on 100
+random samples of D_tr tested on D_test against the true poses (Table 2.1); the
+controller (2.24) from all of D_tr to 5 random poses of D_test, reached poses measured
+by the camera, then again with those added to the data (Table 2.2). Camera: MarkerCamera
+speed and pose errors on random rendered views.
 """
 
 from __future__ import annotations
@@ -18,17 +21,29 @@ import numpy as np
 import torch
 
 from robogp.diagrams.bench import BenchOptions, BenchReport
+from robogp.diagrams.kinematics_camera import RenderedUR10, pose_errors
 from robogp.diagrams.montecarlo import Run, run_monte_carlo
 from robogp.models.kinematics import GPForwardKinematics, identify_structure, score_all_triplets
-from robogp.models.kinematics.control import ControllerConfig, pose_vector_of, solve_joint_positions
+from robogp.models.kinematics.control import ControllerConfig, solve_joint_positions
 from robogp.models.kinematics.poses import rotation_to_ypr, wrap_angle
+from robogp.models.kinematics.waypoints import train_test_joint_signals
 from robogp.models.robots import UR10_Q_REF, random_chain, ur10_camera_pose, ur10_marker_poses
 from robogp.models.robots.ur10 import ur10_link_frames
+
+# Centre of the way-point region [rad]: the wrist turned so that the camera sees all seven
+# tags in most frames (near UR10_Q_REF the wrist hides marker 5 from it).
+UR10_WORKSPACE_CENTER = UR10_Q_REF + np.array([-0.02, -0.16, -0.2, 1.21, 1.1, 0.88])
+UR10_TRUTH = ((0, 1, 2, 3, 4, 5, 6), ("revolute",) * 6, (0, 1, 2, 3, 4, 5))
+CONTROLLER = ControllerConfig(step=0.05, max_iterations=300)
 
 
 @dataclass(frozen=True)
 class KinematicsBenchConfig:
-    """Protocol: chains and samples; noise [m, rad] of the ideal camera; thresholds ξ_t [m], ξ_o [rad]."""
+    """Protocol: chains and samples; noise [m, rad] of the ideal camera; thresholds ξ_t [m],
+    ξ_o [rad]; UR10 way-points (count, ± span [rad] about UR10_WORKSPACE_CENTER), D_tr and
+    D_test sizes, prefixes of D_tr identified, FK training samples, controller targets;
+    camera: "rendered" | "ideal" and the rendered image size [px]; camera_check_frames:
+    random views for the MarkerCamera speed and error figures."""
 
     chains: int = 64
     links: int = 6
@@ -37,14 +52,22 @@ class KinematicsBenchConfig:
     rotation_noise: float = 0.01
     xi_t: float = 0.02
     xi_o: float = 0.1
-    ur10_samples: tuple[int, ...] = (50, 100, 200, 400, 800, 1300, 2103)
+    waypoints: int = 25
+    waypoint_span: float = 0.5
+    train_samples: int = 2103
+    ur10_samples: tuple[int, ...] = (100, 200, 400, 600, 800, 1000, 1300, 1600, 2103)
     fk_train: int = 100
     fk_test: int = 2121
     targets: int = 5
+    camera: str = "rendered"
+    camera_width: int = 640
+    camera_height: int = 480
+    camera_check_frames: int = 40
     seed: int = 0
 
 
-QUICK = KinematicsBenchConfig(chains=2, ur10_samples=(50, 200), fk_test=200, targets=2)
+QUICK = KinematicsBenchConfig(chains=2, train_samples=600, ur10_samples=(300, 600), fk_test=200, targets=2,
+                              camera="ideal", camera_check_frames=6)
 
 
 def sinusoid_signals(num_joints: int, samples: int, seed: int, amplitude=(0.05, 0.3)) -> np.ndarray:
@@ -90,61 +113,146 @@ def chain_run(seed: int, links: int, samples: int, position_noise: float, rotati
 
 
 def ur10_poses(q: np.ndarray) -> np.ndarray:
-    """Every UR10 marker's pose in the camera frame (T, 7, 4, 4) [m] at q (T, 6) [rad]."""
+    """Every UR10 marker's pose in the camera frame (T, 7, 4, 4) [m] at q (T, 6) [rad] (DH model)."""
     return np.linalg.inv(ur10_camera_pose()) @ ur10_link_frames(q) @ ur10_marker_poses()
 
 
-def ur10_experiments(config: KinematicsBenchConfig) -> dict:
-    rng = np.random.default_rng([config.seed, 10])
-    n = max(config.ur10_samples)
-    q = UR10_Q_REF + sinusoid_signals(6, n, config.seed + 100, amplitude=(0.05, 0.3))
-    poses = add_camera_noise(ur10_poses(q), config.position_noise, config.rotation_noise, rng)
-    truth = ((0, 1, 2, 3, 4, 5, 6), ("revolute",) * 6, (0, 1, 2, 3, 4, 5))
-    curve, samples_to_correct, identify_s = [], None, float("nan")
+class UR10Camera:
+    """What measures the UR10's marker poses: the rendered camera (`rendered`) or the DH model
+    plus the ideal camera's noise. `measure(q)` → poses (T, 7, 4, 4) [m], NaN where unseen."""
+
+    def __init__(self, config: KinematicsBenchConfig):
+        self.config, self.rendered = config, config.camera == "rendered"
+        self._rig = RenderedUR10(config.camera_width, config.camera_height) if self.rendered else None
+        self._rng = np.random.default_rng([config.seed, 10])
+        self.frames, self.detect_s = 0, 0.0
+
+    def measure(self, q: np.ndarray) -> np.ndarray:
+        if not self.rendered:
+            return add_camera_noise(ur10_poses(q), self.config.position_noise, self.config.rotation_noise, self._rng)
+        frames = self._rig.marker_poses(q)
+        self.frames, self.detect_s = self.frames + len(q), self.detect_s + frames.detect_s
+        return frames.poses
+
+
+def camera_check(config: KinematicsBenchConfig) -> dict:
+    """MarkerCamera speed at 640×480 and pose errors at 640×480 and 1280×960 on random views."""
+    _, q, _ = train_test_joint_signals(UR10_WORKSPACE_CENTER, config.waypoint_span, config.waypoints,
+                                       config.camera_check_frames, 2, seed=config.seed + 7)
+    out = {}
+    for width, height in ((640, 480), (1280, 960)):
+        frames = RenderedUR10(width, height).marker_poses(q)
+        position, angle = pose_errors(frames.poses, frames.truth)
+        out[f"{width}x{height}"] = {
+            "detect_fps": len(q) / frames.detect_s, "render_fps": len(q) / frames.render_s,
+            "median_position_error_m": float(np.median(position)), "median_rotation_error_deg": float(np.median(angle)),
+            "seen_fraction": np.isfinite(frames.poses[..., 0, 0]).mean(0).tolist()}
+    return out
+
+
+def ur10_experiments(config: KinematicsBenchConfig, out, resume: bool = False) -> dict:
+    """§2.6.2–2.6.4 on D_tr / D_test through the same way-points, measured by `config.camera`."""
+    _, q, q_test = train_test_joint_signals(UR10_WORKSPACE_CENTER, config.waypoint_span, config.waypoints,
+                                            config.train_samples, config.fk_test, seed=config.seed + 100)
+    camera = UR10Camera(config)
+    poses = _cached(out / f"ur10_{config.camera}_train.npy", lambda: camera.measure(q), resume)
+    curve, samples_to_correct, identify_s, structure = [], -1, float("nan"), None
     for count in config.ur10_samples:
         start = time.perf_counter()
         s = identify_structure(poses[:count], q[:count], config.xi_t, config.xi_o, seed=config.seed)
         elapsed = time.perf_counter() - start
-        ok = s.identified and (s.marker_sequence, s.joint_types, s.joint_signals) == truth
-        curve.append({"samples": count, "correct": bool(ok), "reason": s.reason,
-                      "linear_f_r": [r.revolute_linear for r in s.residuals]})
-        if ok and samples_to_correct is None:
+        ok = s.identified and (s.marker_sequence, s.joint_types, s.joint_signals) == UR10_TRUTH
+        curve.append({"samples": count, "correct": bool(ok), "reason": s.reason, "identify_s": elapsed,
+                      "f_r": _residual_summary(s)})
+        if ok and structure is None:
             samples_to_correct, identify_s, structure = count, elapsed, s
-    if samples_to_correct is None:
-        return {"curve": curve, "samples_to_correct": -1, "identify_s": identify_s}
-    return {"curve": curve, "samples_to_correct": samples_to_correct, "identify_s": identify_s,
-            **fk_and_control(config, structure, q, poses)}
+    result = {"curve": curve, "samples_to_correct": samples_to_correct, "identify_s": identify_s,
+              "seen_fraction": np.isfinite(poses[..., 0, 0]).mean(0).tolist()}
+    if structure is None:
+        return result
+    last = curve[-1]
+    if last["samples"] == len(q):
+        result["identify_s_all_samples"], result["all_samples_correct"] = last["identify_s"], last["correct"]
+    return {**result, **fk_and_control(config, structure, q, poses, q_test, camera)}
 
 
-def fk_and_control(config, structure, q, poses) -> dict:
+def _cached(path, compute, resume: bool):
+    """np.load(path) when resuming and it exists, else compute() saved there."""
+    if resume and path.exists():
+        return np.load(path)
+    value = compute()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.save(path, value)
+    return value
+
+
+def _residual_summary(s) -> dict:
+    """f_r (2.18) [m] of the tested triplets, connected (class 1) and not (class 2); on the
+    UR10 marker m sits on link m and joint k joins links k and k + 1."""
+    classes = {"class1": [], "class2": []}
+    for r in s.residuals:
+        connected = abs(r.marker_1 - r.marker_2) == 1 and r.joint == min(r.marker_1, r.marker_2)
+        classes["class1" if connected else "class2"].append(r.revolute_linear)
+    return classes
+
+
+def fk_and_control(config, structure, q, poses, q_test, camera: UR10Camera) -> dict:
+    """FK GP on fk_train random samples of D_tr tested on D_test (Table 2.1), then the
+    controller to `targets` random poses from all of D_tr, and again with the reached
+    poses added (Table 2.2)."""
+    last = structure.marker_sequence[-1]
+    seen = np.flatnonzero(np.isfinite(poses[:, last, 0, 0]))
     rng = np.random.default_rng([config.seed, 20])
-    train = rng.choice(len(q), config.fk_train, replace=False)
-    fk = GPForwardKinematics(structure, seed=config.seed).fit(q[train], poses[train, 6])
-    q_test = UR10_Q_REF + sinusoid_signals(6, config.fk_test, config.seed + 200, amplitude=(0.05, 0.3))
-    truth, predicted = ur10_poses(q_test)[:, 6], fk.predict(q_test)
-    errors = np.concatenate([predicted[:, :3, 3] - truth[:, :3, 3],
-                             wrap_angle(rotation_to_ypr(predicted[:, :3, :3]) - rotation_to_ypr(truth[:, :3, :3]))], 1)
-    fk_rmse = np.sqrt(np.mean(errors ** 2, axis=0))
+    train = rng.choice(seen, config.fk_train, replace=False)
+    start = time.perf_counter()
+    fk = GPForwardKinematics(structure, seed=config.seed).fit(q[train], poses[train, last])
+    fk_train_s = time.perf_counter() - start
+    truth = ur10_poses(q_test)[:, last]
+    fk_rmse = np.sqrt(np.mean(pose_differences(fk.predict(q_test), truth) ** 2, axis=0))
+    fk_all = fk.condition_on(q[seen], poses[seen, last])
     q_targets = q_test[rng.choice(len(q_test), config.targets, replace=False)]
-    first = control_errors(fk, q_targets, q[0])
+    first = control_errors(fk_all, q_targets, q[0], camera, last)
     reached = np.stack([row["q"] for row in first["runs"]])
-    fk2 = GPForwardKinematics(structure, seed=config.seed).fit(np.vstack([q[train], reached]),
-                                                              np.concatenate([poses[train, 6], ur10_poses(reached)[:, 6]]))
-    second = control_errors(fk2, q_targets, q[0])
-    return {"fk_rmse": fk_rmse.tolist(), "ctrl_rmse": first["rmse"], "ctrl2_rmse": second["rmse"]}
+    measured = camera.measure(reached)[:, last]
+    added = np.isfinite(measured[:, 0, 0])
+    fk_more = fk_all.condition_on(np.vstack([q[seen], reached[added]]),
+                                  np.concatenate([poses[seen, last], measured[added]]))
+    second = control_errors(fk_more, q_targets, q[0], camera, last)
+    return {"fk_rmse": fk_rmse.tolist(), "fk_train_s": fk_train_s, "ctrl_rmse": first["rmse"],
+            "ctrl_true_rmse": first["true_rmse"], "ctrl2_rmse": second["rmse"],
+            "ctrl2_true_rmse": second["true_rmse"], "reached_poses_added": int(added.sum()),
+            "ctrl_runs": [_summary(r) for r in first["runs"]], "ctrl2_runs": [_summary(r) for r in second["runs"]]}
 
 
-def control_errors(fk, q_targets, q_start) -> dict:
-    X_targets = ur10_poses(q_targets)[:, 6]
+def pose_differences(X_hat: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """[x, y, z, γ, β, α] of X_hat minus X (N, 6) [m, rad], angles wrapped; poses (N, 4, 4)."""
+    return np.concatenate([X_hat[:, :3, 3] - X[:, :3, 3],
+                           wrap_angle(rotation_to_ypr(X_hat[:, :3, :3]) - rotation_to_ypr(X[:, :3, :3]))], 1)
+
+
+def control_errors(fk, q_targets, q_start, camera: UR10Camera, last: int) -> dict:
+    """(2.24) from q_start to the pose of marker `last` at each target q; errors of the pose
+    the camera measures there (the true pose where the camera misses the tag) and true ones."""
+    X_targets = ur10_poses(q_targets)[:, last]
     runs = []
     for X in X_targets:
-        q, e_p, iterations = solve_joint_positions(fk, q_start, X, ControllerConfig(step=0.05, max_iterations=300))
-        reached = pose_vector_of(ur10_poses(q[None])[0, 6])
-        difference = reached - pose_vector_of(X)
-        difference[3:] = wrap_angle(difference[3:])
-        runs.append({"q": q, "e_p": e_p, "iterations": iterations, "error": difference})
-    rmse = np.sqrt(np.mean(np.stack([r["error"] for r in runs]) ** 2, axis=0))
-    return {"runs": runs, "rmse": rmse.tolist()}
+        q, e_p, iterations = solve_joint_positions(fk, q_start, X, CONTROLLER)
+        runs.append({"q": q, "e_p": e_p, "iterations": iterations})
+    reached = np.stack([r["q"] for r in runs])
+    true = ur10_poses(reached)[:, last]
+    measured = camera.measure(reached)[:, last]
+    unseen = ~np.isfinite(measured[:, 0, 0])
+    measured[unseen] = true[unseen]
+    errors, true_errors = pose_differences(measured, X_targets), pose_differences(true, X_targets)
+    for r, e, unseen_t in zip(runs, errors, unseen):
+        r["error"], r["measured"] = e, not unseen_t
+    return {"runs": runs, "rmse": np.sqrt(np.mean(errors ** 2, axis=0)).tolist(),
+            "true_rmse": np.sqrt(np.mean(true_errors ** 2, axis=0)).tolist()}
+
+
+def _summary(run: dict) -> dict:
+    return {"e_p": run["e_p"], "iterations": run["iterations"], "error": run["error"].tolist(),
+            "measured_by_camera": run["measured"]}
 
 
 def confusion(rows: list[dict], config: KinematicsBenchConfig) -> dict:
@@ -180,12 +288,18 @@ def plot_figures(matrices: dict, curve: list, out) -> list[str]:
     confusion_path = out / "kinematics_confusion.png"
     fig.savefig(confusion_path, dpi=120)
     plt.close(fig)
-    fig, ax = plt.subplots(figsize=(5, 3.4))
+    fig, (ax, bottom) = plt.subplots(2, 1, figsize=(5.5, 5), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
     counts = [c["samples"] for c in curve]
-    ax.semilogy(counts, [np.median(c["linear_f_r"]) if c["linear_f_r"] else np.nan for c in curve], "o-",
-                label="median f_r (2.18) of tested triplets")
-    ax.set(xlabel="samples", ylabel="f_r [m]", title="UR10: f_r against samples")
-    ax.legend()
+    for name, colour in (("class1", "green"), ("class2", "red")):
+        values = [np.array(c["f_r"][name]) for c in curve]
+        mean = [v.mean() if v.size else np.nan for v in values]
+        ax.semilogy(counts, mean, "o-", color=colour, label=f"mean f_r (2.18), {name.replace('class', 'class ')}")
+        ax.fill_between(counts, [v.min() if v.size else np.nan for v in values],
+                        [v.max() if v.size else np.nan for v in values], color=colour, alpha=0.2)
+    ax.set(ylabel="f_r [m]", title="UR10: f_r of the tested triplets against samples (Fig. 2.6)")
+    ax.legend(fontsize=8)
+    bottom.step(counts, [0 if c["correct"] else 1 for c in curve], where="post")
+    bottom.set(xlabel="samples of D_tr", ylabel="wrong", yticks=[0, 1])
     fig.tight_layout()
     curve_path = out / "kinematics_fr_vs_samples.png"
     fig.savefig(curve_path, dpi=120)
@@ -208,28 +322,43 @@ def run(options: BenchOptions) -> BenchReport:
     matrices = confusion(rows, config)
     pair_correct = sum(all(_pair_correct(row, config) for row in r["triplets"]) for r in finished)
     triplets_correct = sum(_pair_correct(row, config) for row in rows)
-    ur10 = ur10_experiments(config)
+    camera = camera_check(config)
+    ur10 = ur10_experiments(config, options.out / "kinematics_runs", options.resume)
     nan6 = [float("nan")] * 6
     fk, ctrl, ctrl2 = ur10.get("fk_rmse", nan6), ur10.get("ctrl_rmse", nan6), ur10.get("ctrl2_rmse", nan6)
+    low, high = camera["640x480"], camera["1280x960"]
     headline = {
         "mc_noiseless_triplets_correct": int(triplets_correct), "mc_noiseless_triplets_total": len(rows),
         "mc_noiseless_robots_all_correct": int(pair_correct),
         "mc_linear_alone_false_positives": matrices["revolute_linear"][1][0],
         "mc_noisy_robots_correct": int(sum(r["noisy_correct"] for r in finished)),
         "mc_noisy_robots_total": len(finished),
+        "ur10_camera": config.camera,
         "ur10_samples_to_correct": ur10["samples_to_correct"], "ur10_identify_s": ur10["identify_s"],
-        "camera_fps": float("nan"), "camera_median_pos_err_m": float("nan"), "camera_median_rot_err_deg": float("nan"),
-        **{f"fk_rmse_{k}": v for k, v in zip(("x", "y", "z", "gamma", "beta", "alpha"), fk)},
-        **{f"ctrl_rmse_{k}": v for k, v in zip(("x", "y", "z"), ctrl[:3])},
-        **{f"ctrl2_rmse_{k}": v for k, v in zip(("x", "y", "z"), ctrl2[:3])},
+        "ur10_identify_s_2103": ur10.get("identify_s_all_samples", float("nan")),
+        "camera_fps": low["detect_fps"], "camera_render_fps": low["render_fps"],
+        "camera_median_pos_err_m": high["median_position_error_m"],
+        "camera_median_rot_err_deg": high["median_rotation_error_deg"],
+        "camera_median_pos_err_m_640": low["median_position_error_m"],
+        "camera_median_rot_err_deg_640": low["median_rotation_error_deg"],
+        **{f"fk_rmse_{k}": v for k, v in zip(POSE_KEYS, fk)},
+        **{f"ctrl_rmse_{k}": v for k, v in zip(POSE_KEYS, ctrl)},
+        **{f"ctrl2_rmse_{k}": v for k, v in zip(POSE_KEYS, ctrl2)},
         "runs_failed": len(results) - len(finished), "workers": options.workers,
     }
     figures = plot_figures(matrices, ur10["curve"], options.out)
-    metrics = {"confusion": matrices, "ur10_curve": [{k: v for k, v in c.items() if k != "linear_f_r"}
-                                                    for c in ur10["curve"]],
-               "ctrl_rmse": ctrl, "ctrl2_rmse": ctrl2, "fk_rmse": fk,
-               "noisy_reasons": [r["noisy_reason"] for r in finished]}
+    metrics = {"confusion": matrices, "camera": camera,
+               "ur10": {k: v for k, v in ur10.items() if k != "curve"},
+               "ur10_curve": [{k: v for k, v in c.items() if k != "f_r"} for c in ur10["curve"]],
+               "thesis": THESIS, "noisy_reasons": [r["noisy_reason"] for r in finished]}
     return BenchReport(headline, metrics, asdict(config), figures)
+
+
+POSE_KEYS = ("x", "y", "z", "gamma", "beta", "alpha")
+THESIS = {"fk_rmse": [0.0052, 0.0051, 0.0069, 0.0169, 0.0265, 0.0358],          # Table 2.1 [m, rad]
+          "ctrl_rmse": [0.0065, 0.0111, 0.0228, 0.1853, 0.0853, 0.1167],        # Table 2.2, D_tr
+          "ctrl2_rmse": [0.0017, 0.0016, 0.0020, 0.0988, 0.0269, 0.0419],       # Table 2.2, reached added
+          "ur10_samples_to_correct": 1300}
 
 
 def _pair_correct(row: dict, config: KinematicsBenchConfig) -> bool:

@@ -62,3 +62,21 @@ def test_controller_reaches_a_nearby_pose_on_the_true_robot(model):
     q, error, _ = solve_joint_positions(fk, q_test[0], X_target, ControllerConfig(step=0.05, max_iterations=150))
     reached = chain.marker_poses(q[None])[0, last]
     assert np.linalg.norm(reached[:3, 3] - X_target[:3, 3]) < min(0.01, start_error / 5)
+
+
+def test_fk_save_and_load_give_the_same_predictions(model, tmp_path):
+    fk, q_test, _, _, _ = model
+    fk.save(tmp_path / "fk")
+    loaded = GPForwardKinematics.load(tmp_path / "fk")
+    assert loaded.structure.joint_signals == fk.structure.joint_signals
+    assert np.allclose(loaded.predict(q_test[:20]), fk.predict(q_test[:20]), atol=1e-12)
+
+
+def test_condition_on_more_data_keeps_hyperparameters_and_leaves_the_original(model):
+    fk, q_test, X_test, _, _ = model
+    before = fk.predict(q_test[:10])
+    more = fk.condition_on(q_test[:40], X_test[:40])
+    assert np.array_equal(fk.predict(q_test[:10]), before)
+    assert np.allclose(more.position_gp_.noise_std_, fk.position_gp_.noise_std_)
+    new_error = np.abs(more.predict(q_test[:10])[:, :3, 3] - X_test[:10, :3, 3]).max()
+    assert new_error < np.abs(before[:, :3, 3] - X_test[:10, :3, 3]).max()

@@ -8,6 +8,10 @@ R33 (k_R); the orientation follows by (2.20). Hyperparameters by marginal likeli
 
 from __future__ import annotations
 
+import copy
+import json
+from pathlib import Path
+
 import numpy as np
 import torch
 
@@ -19,6 +23,7 @@ from .poses import check_marker_poses
 from .structure import KinematicStructure
 
 ROTATION_ENTRIES = ((0, 0), (1, 0), (2, 0), (2, 1), (2, 2))     # R11, R21, R31, R32, R33
+FORMAT_VERSION = 1
 
 
 def rotation_kernel(num_revolute: int) -> Kernel:
@@ -91,25 +96,69 @@ class GPForwardKinematics:
 
     def fit(self, q, T_target) -> "GPForwardKinematics":
         """Trains on joint signals q (N, J) and marker poses T_target (N, 4, 4) in the camera frame [m]."""
+        x, position, rotation = self._training_data(q, T_target)
+        n_r, n_p = len(self._revolute), len(self._prismatic)
+        self.position_gp_ = self._train(position_kernel(n_r, n_p), x, position)
+        self.rotation_gp_ = self._train(rotation_kernel(n_r), x, rotation)
+        return self
+
+    def _training_data(self, q, T_target) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Inputs x (N, D), positions (N, 3) [m] and rotation entries R11, R21, R31, R32, R33 (N, 5)."""
         q_t = self._check_q(q)
         poses, seen = check_marker_poses(np.asarray(T_target, dtype=np.float64)[:, None])
         if poses.shape[0] != q_t.shape[0] or not seen.all():
             raise ValueError(f"T_target: expected {q_t.shape[0]} seen poses (N, 4, 4) like q's rows, "
                              f"got shape {np.shape(T_target)} with {int((~seen).sum())} NaN poses")
         poses = torch.as_tensor(poses[:, 0], dtype=DEFAULT_DTYPE, device=self.device)
-        x = self.features(q_t)
-        position = poses[:, :3, 3]
         rotation = torch.stack([poses[:, i, j] for i, j in ROTATION_ENTRIES], dim=1)
-        n_r, n_p = len(self._revolute), len(self._prismatic)
-        self.position_gp_ = self._train(position_kernel(n_r, n_p), x, position)
-        self.rotation_gp_ = self._train(rotation_kernel(n_r), x, rotation)
-        return self
+        return self.features(q_t), poses[:, :3, 3], rotation
 
     def _train(self, kernel: Kernel, x: torch.Tensor, y: torch.Tensor) -> ExactGP:
         gp = ExactGP(kernel, noise_std=self.noise_std, device=self.device)
         subset = np.random.default_rng(self.seed).permutation(len(x))[: self.max_train]
         gp.fit(x[subset], y[subset], restarts=self.restarts, seed=self.seed, max_iter=self.max_iter)
         return gp.condition_on(x, y) if len(subset) < len(x) else gp
+
+    def condition_on(self, q, T_target) -> "GPForwardKinematics":
+        """A copy with the trained hyperparameters conditioned on other data q (N, J), T_target
+        (N, 4, 4) [m] (e.g. all samples, or more after reaching targets); nothing is retrained."""
+        self._check_fitted()
+        x, position, rotation = self._training_data(q, T_target)
+        model = copy.deepcopy(self)
+        model.position_gp_.condition_on(x, position)
+        model.rotation_gp_.condition_on(x, rotation)
+        return model
+
+    def save(self, directory) -> None:
+        """Writes forward_kinematics.json (structure, options) and the two GPs' tensors
+        (position_gp.pt, rotation_gp.pt) into `directory`."""
+        self._check_fitted()
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        s = self.structure
+        meta = {"format": FORMAT_VERSION, "marker_sequence": list(s.marker_sequence),
+                "joint_types": list(s.joint_types), "joint_signals": list(s.joint_signals),
+                "xi_t": s.xi_t, "xi_o": s.xi_o, "num_samples": s.num_samples,
+                "options": {"noise_std": self.noise_std, "max_train": self.max_train, "restarts": self.restarts,
+                            "max_iter": self.max_iter, "seed": self.seed}}
+        (directory / "forward_kinematics.json").write_text(json.dumps(meta, indent=1))
+        self.position_gp_.save(directory / "position_gp.pt")
+        self.rotation_gp_.save(directory / "rotation_gp.pt")
+
+    @classmethod
+    def load(cls, directory, device=None) -> "GPForwardKinematics":
+        """The model `save` wrote into `directory` (tensors read with weights_only=True)."""
+        directory = Path(directory)
+        meta = json.loads((directory / "forward_kinematics.json").read_text())
+        if meta.get("format") != FORMAT_VERSION:
+            raise ValueError(f"{directory}: unknown GPForwardKinematics format {meta.get('format')!r}")
+        structure = KinematicStructure(True, "identified", tuple(meta["marker_sequence"]), tuple(meta["joint_types"]),
+                                       tuple(meta["joint_signals"]), xi_t=meta["xi_t"], xi_o=meta["xi_o"],
+                                       num_samples=meta["num_samples"])
+        model = cls(structure, device=device, **meta["options"])
+        model.position_gp_ = ExactGP.load(directory / "position_gp.pt", device=device)
+        model.rotation_gp_ = ExactGP.load(directory / "rotation_gp.pt", device=device)
+        return model
 
     def pose_vector(self, q: torch.Tensor) -> torch.Tensor:
         """[x, y, z, γ, β, α] (N, 6) [m, rad] at q (N, J) torch, differentiable w.r.t. q."""

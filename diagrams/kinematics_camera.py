@@ -1,0 +1,95 @@
+"""The UR10 seen by a rendered camera: RenderEngineVtk image → MarkerCamera → marker poses.
+
+`RenderedUR10` holds a Diagram of the UR10 (welded base, no dynamics needed) with a
+SceneGraph, an RgbdSensor at `ur10_camera_pose()` and a MarkerCamera on its colour
+image; `marker_poses(q)` renders each configuration and returns what the camera saw.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.geometry import (ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera,
+                              MakeRenderEngineVtk, RenderCameraCore, RenderEngineVtkParams)
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.sensors import CameraInfo, RgbdSensor
+
+from robogp.models.kinematics.markers import camera_matrix, detect_markers
+from robogp.models.robots import UR10_MARKER_IDS, ur10_camera_pose, ur10_urdf
+
+FOV_Y = np.deg2rad(45)             # vertical field of view [rad]
+
+
+def add_rgbd_sensor(builder, scene_graph, X_WC, width: int, height: int, fov_y: float = FOV_Y) -> RgbdSensor:
+    """A VTK-rendered RgbdSensor at X_WC (4, 4) [m] of width × height px on `scene_graph`."""
+    if not scene_graph.HasRenderer("vtk"):
+        scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams()))
+    core = RenderCameraCore("vtk", CameraInfo(width, height, fov_y), ClippingRange(0.1, 10.0), RigidTransform())
+    sensor = builder.AddSystem(RgbdSensor(scene_graph.world_frame_id(), RigidTransform(np.asarray(X_WC)),
+                                          ColorRenderCamera(core, False), DepthRenderCamera(core, DepthRange(0.1, 9.9))))
+    builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+    return sensor
+
+
+@dataclass
+class RenderedFrames:
+    """Marker poses (T, 7, 4, 4) in the camera frame [m], NaN where unseen; the true ones;
+    seconds spent rendering and detecting (all frames)."""
+
+    poses: np.ndarray
+    truth: np.ndarray
+    render_s: float
+    detect_s: float
+
+
+class RenderedUR10:
+    """The UR10 with its seven AprilTags in front of a rendered camera of width × height px
+    at X_WC (4, 4) [m] (default `ur10_camera_pose()`)."""
+
+    def __init__(self, width: int = 1280, height: int = 960, fov_y: float = FOV_Y, X_WC=None):
+        builder = DiagramBuilder()
+        self.plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+        Parser(self.plant).AddModels(str(ur10_urdf()))
+        self.plant.WeldFrames(self.plant.world_frame(), self.plant.GetFrameByName("link_0"))
+        self.plant.Finalize()
+        self.X_WC = ur10_camera_pose() if X_WC is None else np.asarray(X_WC, dtype=np.float64)
+        self.sensor = add_rgbd_sensor(builder, scene_graph, self.X_WC, width, height, fov_y)
+        self.diagram = builder.Build()
+        self.K = camera_matrix(width, height, fov_y)
+        self._context = self.diagram.CreateDefaultContext()
+        self._frames = [self.plant.GetFrameByName(f"marker_{tag}") for tag in UR10_MARKER_IDS]
+
+    def marker_poses(self, q) -> RenderedFrames:
+        """Renders the arm at each q (T, 6) [rad] and detects the tags."""
+        q = np.asarray(q, dtype=np.float64)
+        plant_context = self.plant.GetMyContextFromRoot(self._context)
+        sensor_context = self.sensor.GetMyContextFromRoot(self._context)
+        X_CW = np.linalg.inv(self.X_WC)
+        poses, truth = np.full((len(q), 7, 4, 4), np.nan), np.empty((len(q), 7, 4, 4))
+        render_s = detect_s = 0.0
+        for t, q_t in enumerate(q):
+            self.plant.SetPositions(plant_context, q_t)
+            start = time.perf_counter()
+            image = self.sensor.color_image_output_port().Eval(sensor_context).data
+            middle = time.perf_counter()
+            observations = detect_markers(image, self.K, ids=UR10_MARKER_IDS)
+            detect_s += time.perf_counter() - middle
+            render_s += middle - start
+            poses[t] = observations.as_array(UR10_MARKER_IDS)
+            truth[t] = [X_CW @ frame.CalcPoseInWorld(plant_context).GetAsMatrix4() for frame in self._frames]
+        return RenderedFrames(poses, truth, render_s, detect_s)
+
+
+def pose_errors(poses: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Position errors [m] and rotation angles [deg] of the seen poses (…, 4, 4) against the truth."""
+    seen = np.isfinite(poses[..., 0, 0])
+    measured, true = poses[seen], truth[seen]
+    position = np.linalg.norm(measured[:, :3, 3] - true[:, :3, 3], axis=1)
+    relative = np.swapaxes(measured[:, :3, :3], 1, 2) @ true[:, :3, :3]
+    cosine = np.clip((np.trace(relative, axis1=1, axis2=2) - 1) / 2, -1.0, 1.0)
+    return position, np.rad2deg(np.arccos(cosine))
