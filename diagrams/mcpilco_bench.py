@@ -28,7 +28,10 @@ from robogp.models.mcpilco import (MCPilcoConfig, SpeedIntegrationModel, initial
                                    latest_checkpoint, rollout, run_mcpilco, time_optimisation_step,
                                    trial_metrics)
 
-PILCO_NOTE = "TorchRL PILCO baseline not run yet (issue 7, optional extra robogp[peers])"
+PILCO_NOTE = ("TorchRL PILCO baseline not run (pilco_* keys are NaN): torchrl 0.15.0 downloads from "
+              "PyPI and ships PILCO (modules/models/gp.py, rbf_controller.py, objectives/pilco.py), "
+              "but no optional extra robogp[peers] is wired yet; the session's CPU (2 shared cores, "
+              "one experiment at a time) went to the MC-PILCO seeds")
 
 
 @dataclass
@@ -78,16 +81,18 @@ def seed_run(seed: int, config: dict, checkpoints: str, resume: bool, keep_parti
         metrics = trial_metrics(trial.true_states, learner.period)
         log = result.logs[k - 1]
         trials.append({"experience_s": k * learner.trial_duration, **asdict(metrics),
-                       "opt_s": log.total_seconds, "steps": len(log.costs),
+                       "opt_s": log.total_seconds, "opt_cpu_s": log.total_cpu_seconds,
+                       "steps": len(log.costs),
                        "step_s_median": float(np.median(log.step_seconds)) if log.step_seconds else math.nan,
                        "cost_first": log.costs[0] if log.costs else math.nan,
                        "cost_last": float(np.mean(log.costs[-10:])) if log.costs else math.nan,
                        "resets": log.resets, "kept_step": log.kept_step})
     timing_setup = replace(learner.rollout_setup(cfg.timing_particles), horizon=cfg.timing_horizon)
-    step_times = time_optimisation_step(result.model, result.policy, timing_setup,
-                                        cfg.timing_repeats, seed)
+    step_times, step_cpu_times = time_optimisation_step(result.model, result.policy, timing_setup,
+                                                        cfg.timing_repeats, seed)
     study = model_study(result, learner, keep_particles)
     out = {"seed": seed, "trials": trials, "opt_step_s_median": float(np.median(step_times)),
+           "opt_step_cpu_s_median": float(np.median(step_cpu_times)),
            "model_study": study}
     if keep_particles:
         out["final_prediction"] = _predicted_particles(result.model, result.policy, learner,
@@ -178,7 +183,10 @@ def summarise(results: dict, cfg: MCPilcoBenchConfig) -> dict:
         "seeds_ok": len(ok),
         "failed": [{"key": k, "error": r["error"]} for k, r in results.items() if r["failed"]],
         "opt_step_s_median_per_seed": [r["opt_step_s_median"] for r in ok],
+        "opt_step_cpu_s_median_per_seed": [r["opt_step_cpu_s_median"] for r in ok
+                                           if "opt_step_cpu_s_median" in r],
         "trial_opt_s": [[t["opt_s"] for t in r["trials"]] for r in ok],
+        "trial_opt_cpu_s": [[t["opt_cpu_s"] for t in r["trials"] if "opt_cpu_s" in t] for r in ok],
         "cost_first_last": [[(t["cost_first"], t["cost_last"]) for t in r["trials"]] for r in ok],
         "model_rmse_per_step": {k: np.mean(v, axis=0).tolist() if v else [] for k, v in rmse.items()},
         "model_rmse_mean": {k: float(np.mean([np.mean(x) for x in v])) if v else math.nan
@@ -198,8 +206,12 @@ def headline(metrics: dict, options: BenchOptions) -> dict:
         head[f"pilco_success_{seconds}s"] = math.nan
     steps = metrics["opt_step_s_median_per_seed"]
     head["opt_step_s_median"] = float(np.median(steps)) if steps else math.nan
+    cpu_steps = metrics["opt_step_cpu_s_median_per_seed"]
+    head["opt_step_cpu_s_median"] = float(np.median(cpu_steps)) if cpu_steps else math.nan
     trial_times = [t for seed in metrics["trial_opt_s"] for t in seed]
     head["trial_opt_s_max"] = max(trial_times) if trial_times else math.nan
+    trial_cpu = [t for seed in metrics["trial_opt_cpu_s"] for t in seed]
+    head["trial_opt_cpu_s_max"] = max(trial_cpu) if trial_cpu else math.nan
     pairs = [pair for seed in metrics["cost_first_last"] for pair in seed]
     head["cost_fell_fraction"] = float(np.mean([last < first for first, last in pairs])) if pairs else math.nan
     head["model_rmse_rbf_mpk"] = metrics["model_rmse_mean"]["rbf+mpk"]

@@ -47,12 +47,15 @@ class Monitoring:
 
 @dataclass
 class OptimisationLog:
-    """Ĵ before each step, each step's wall time [s], the total [s], policy
-    re-initialisations; the monitoring checks (step, Ĵ) and the step of the policy kept."""
+    """Ĵ before each step, each step's wall and thread CPU times [s], the totals [s], policy
+    re-initialisations; the monitoring checks (step, Ĵ) and the step of the policy kept.
+    On a shared machine the CPU time is the step's own cost; the wall time adds waiting."""
 
     costs: list[float] = field(default_factory=list)
     step_seconds: list[float] = field(default_factory=list)
+    step_cpu_seconds: list[float] = field(default_factory=list)
     total_seconds: float = 0.0
+    total_cpu_seconds: float = 0.0
     resets: int = 0
     checks: list[tuple[int, float]] = field(default_factory=list)
     kept_step: int = 0
@@ -99,13 +102,13 @@ def optimise_policy(model: SpeedIntegrationModel, policy: RBFPolicy, setup: Roll
     optimiser = torch.optim.Adam(policy.parameters(), lr=learning_rate)
     check_seed = int(torch.randint(2 ** 62, (1,), generator=generator))
     best = _Best(policy)
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.thread_time()
     for step in tqdm(range(steps), desc="policy", disable=not progress, leave=False):
         if step % monitoring.check_every == 0:
             _check(model, policy, setup, check_seed, step, log, best)
             if monitoring.patience is not None and step - best.step >= monitoring.patience:
                 break
-        tic = time.perf_counter()
+        tic, cpu_tic = time.perf_counter(), time.thread_time()
         mask = dropout_mask(policy.units, annealed_dropout(dropout, step, steps), generator,
                             policy.weights.device)
         cost = _finite_cost(model, policy, setup, generator, mask)
@@ -121,12 +124,14 @@ def optimise_policy(model: SpeedIntegrationModel, policy: RBFPolicy, setup: Roll
         optimiser.step()
         log.costs.append(cost.item())
         log.step_seconds.append(time.perf_counter() - tic)
+        log.step_cpu_seconds.append(time.thread_time() - cpu_tic)
     else:
         _check(model, policy, setup, check_seed, steps, log, best)
     if best.value < float("inf"):                             # else no check was finite
         policy.load_state_dict(best.state)
     log.kept_step = best.step
     log.total_seconds = time.perf_counter() - start
+    log.total_cpu_seconds = time.thread_time() - cpu_start
     return log
 
 
@@ -156,9 +161,9 @@ def _finite_cost(model, policy, setup, generator, mask) -> torch.Tensor | None:
 
 
 def time_optimisation_step(model: SpeedIntegrationModel, policy: RBFPolicy, setup: RolloutSetup,
-                           repeats: int = 10, seed: int = 0) -> list[float]:
-    """Wall times [s] of `repeats` optimisation steps (rollout, backward, Adam) on one
-    thread, on a copy of the policy; torch's thread count is restored afterwards."""
+                           repeats: int = 10, seed: int = 0) -> tuple[list[float], list[float]]:
+    """Wall and thread CPU times [s] of `repeats` optimisation steps (rollout, backward,
+    Adam) on one thread, on a copy of the policy; torch's thread count is restored afterwards."""
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
@@ -168,4 +173,4 @@ def time_optimisation_step(model: SpeedIntegrationModel, policy: RBFPolicy, setu
                               torch.Generator().manual_seed(int(seed)))
     finally:
         torch.set_num_threads(threads)
-    return log.step_seconds[1:]
+    return log.step_seconds[1:], log.step_cpu_seconds[1:]
