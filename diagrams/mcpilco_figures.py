@@ -12,8 +12,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
+# Tables 5.2–5.3 of the thesis at 3, 6, 9, 12 s of experience, drawn for comparison.
+THESIS_EXPERIENCE = (3.0, 6.0, 9.0, 12.0)
+THESIS_MEANS = {"MC-PILCO": {"time_up": (0.13, 0.85, 1.30, 1.69), "cart_distance": (0.77, 0.57, 0.46, 0.16)},
+                "PILCO": {"time_up": (0.10, 0.60, 1.10, 1.45), "cart_distance": (0.51, 0.52, 0.32, 0.19)}}
+
+
 def plot_experience(metrics: dict, path: Path) -> Path:
-    """Mean ± std over seeds of the time up [s] and the cart distance [m] per experience (Fig. 5.2)."""
+    """Mean ± std over seeds of the time up [s] and the cart distance [m] per experience
+    (Fig. 5.2), beside the thesis' means (Tables 5.2–5.3, dashed)."""
     times = sorted(metrics["experience"], key=float)
     groups = [metrics["experience"][t] for t in times]
     x = [float(t) for t in times]
@@ -21,12 +28,15 @@ def plot_experience(metrics: dict, path: Path) -> Path:
     for axis, key, label in zip(axes, ("time_up", "cart_distance"), ("time up [s]", "cart distance [m]")):
         mean = np.array([g[f"{key}_mean"] for g in groups])
         std = np.array([g[f"{key}_std"] for g in groups])
-        axis.errorbar(x, mean, yerr=std, marker="o", capsize=4, label="MC-PILCO")
+        axis.errorbar(x, mean, yerr=std, marker="o", capsize=4, label="MC-PILCO (this run)")
+        for (name, means), color in zip(THESIS_MEANS.items(), ("C0", "C3")):
+            axis.plot(THESIS_EXPERIENCE, means[key], ls="--", marker="x", color=color, alpha=0.6,
+                      label=f"{name} (thesis)")
         axis.set_ylabel(label)
         axis.grid(alpha=0.3)
     for xi, group in zip(x, groups):
-        axes[0].annotate(f"{group['success_percent']:.0f}%", (xi, 0.0), textcoords="offset points",
-                         xytext=(0, 4), ha="center", fontsize=8)
+        axes[0].annotate(f"{group['success_percent']:.0f}%", (xi, group["time_up_mean"]),
+                         textcoords="offset points", xytext=(8, -12), fontsize=8)
     axes[0].set_title(f"{metrics['seeds_ok']} seeds; labels: success rate", fontsize=9)
     axes[1].set_xlabel("experience [s]")
     axes[0].legend(fontsize=8)
