@@ -28,7 +28,7 @@ class GPKinematicController(LeafSystem):
     forward_kinematics: a GPForwardKinematics or None; joint_position (J) [rad or m];
     q_des (J) [rad or m]: follows joint_position until a model is present, then one step
     of (2.24) an update (ν halved when a step would raise e_p; none below the tolerance
-    or once ν < min_step);
+    or once ν < min_step); a new target restarts it from joint_position with ν = config.step;
     error (1): e_p [m, rad], NaN without a model. Discrete: every `period` seconds.
     """
 
@@ -43,6 +43,7 @@ class GPKinematicController(LeafSystem):
         self._q_des = self.DeclareDiscreteState(num_joints)
         self._error = self.DeclareDiscreteState([np.nan])
         self._step = self.DeclareDiscreteState([np.nan])       # ν now; NaN until a model arrives
+        self._last_target = self.DeclareDiscreteState(np.full(6, np.nan))   # [x, y, z, γ, β, α] [m, rad]
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareStateOutputPort("q_des", self._q_des)
         self.DeclareStateOutputPort("error", self._error)
@@ -55,12 +56,13 @@ class GPKinematicController(LeafSystem):
             q_des.SetFromVector(self._q.Eval(context))
             return
         q = context.get_discrete_state(self._q_des).CopyToVector()
-        if np.isnan(step):                                     # the model has just arrived
-            q, step = self._q.Eval(context).copy(), self._config.step
         target = pose_vector_of(self._target.Eval(context).GetAsMatrix4())
+        if np.isnan(step) or not np.array_equal(target, context.get_discrete_state(self._last_target).CopyToVector()):
+            q, step = self._q.Eval(context).copy(), self._config.step   # a new model or target: start afresh
         error = pose_error(model, q, target)[0]
         if error >= self._config.tolerance and step >= self._config.min_step:
             q, error, step = kinematic_step(model, q, target, step)
         q_des.SetFromVector(q)
         discrete_state.get_mutable_vector(self._error).SetAtIndex(0, error)
         discrete_state.get_mutable_vector(self._step).SetAtIndex(0, step)
+        discrete_state.get_mutable_vector(self._last_target).SetFromVector(target)

@@ -42,6 +42,8 @@ class StructureIdentifier(LeafSystem):
         - forward_kinematics
 
     marker_poses: MarkerObservations (camera frame [m]); joint_position (J) [rad or m];
+    each observation is paired with the joint_position read at its time stamp (a camera
+    block's output at t holds what it saw one period earlier), unmatched ones are dropped;
     kinematic_structure: a StructureEstimate; forward_kinematics: a GPForwardKinematics of
     the last chain marker, trained once the structure has converged on up to
     `fk_samples` random samples, else None. ids: the M = J + 1 tag ids, in the column order
@@ -57,6 +59,7 @@ class StructureIdentifier(LeafSystem):
         self._poses = self.DeclareAbstractInputPort("marker_poses", AbstractValue.Make(object()))
         self._q = self.DeclareVectorInputPort("joint_position", num_joints)
         self._samples = self.DeclareAbstractState(AbstractValue.Make(_Samples()))
+        self._last_q = self.DeclareAbstractState(AbstractValue.Make((-1.0, None)))   # (time [s], q) of the last event
         self._estimate = self.DeclareAbstractState(AbstractValue.Make(StructureEstimate()))
         self._fk = self.DeclareAbstractState(AbstractValue.Make(None))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._sample)
@@ -65,11 +68,14 @@ class StructureIdentifier(LeafSystem):
         self.DeclareStateOutputPort("forward_kinematics", self._fk)
 
     def _sample(self, context, state):
-        observations, q = self._poses.Eval(context), self._q.Eval(context)
-        if not hasattr(observations, "as_array") or observations.time < 0 or not np.isfinite(q).all():
-            return                                            # nothing seen yet, or an invalid q
+        observations, q = self._poses.Eval(context), np.array(self._q.Eval(context))
+        state.get_mutable_abstract_state(self._last_q).set_value((context.get_time(), q))
+        time_q, q_then = context.get_abstract_state(self._last_q).get_value()
+        if (not hasattr(observations, "as_array") or observations.time < 0 or q_then is None
+                or abs(observations.time - time_q) > 1e-9 or not np.isfinite(q_then).all()):
+            return                                   # nothing seen yet, no q of that instant, or an invalid q
         samples = context.get_abstract_state(self._samples).get_value()
-        updated = _Samples(samples.poses + (observations.as_array(self._ids),), samples.q + (np.array(q),))
+        updated = _Samples(samples.poses + (observations.as_array(self._ids),), samples.q + (q_then,))
         state.get_mutable_abstract_state(self._samples).set_value(updated)
 
     def data(self, context) -> tuple[np.ndarray, np.ndarray]:

@@ -36,10 +36,11 @@ def learned(one_torch_thread):
     block = StructureIdentifier(ids=range(4), num_joints=3, period=0.1, identify_period=1e6, fk_samples=60)
     context = block.CreateDefaultContext()
     simulator = Simulator(block, context)
-    for t, (X, qt) in enumerate(zip(poses, q)):
-        observations = MarkerObservations.of(0.1 * t, {m: X[m] for m in range(4)}, {m: 0.0 for m in range(4)})
-        block.GetInputPort("marker_poses").FixValue(context, observations)
-        block.GetInputPort("joint_position").FixValue(context, qt)
+    for t in range(len(q) + 1):                  # like a camera block: at t it shows what it saw at t − 0.1
+        seen = MarkerObservations(-1.0) if t == 0 else MarkerObservations.of(
+            0.1 * (t - 1), {m: poses[t - 1, m] for m in range(4)}, {m: 0.0 for m in range(4)})
+        block.GetInputPort("marker_poses").FixValue(context, seen)
+        block.GetInputPort("joint_position").FixValue(context, q[min(t, len(q) - 1)])
         simulator.AdvanceTo(0.1 * t + 0.05)
     return chain, block, context, q
 
@@ -130,3 +131,37 @@ def test_short_closed_loop_camera_to_identifier():
     estimate = identifier.GetOutputPort("kinematic_structure").Eval(identifier.GetMyContextFromRoot(context))
     assert estimate.num_samples == 9            # samples 0.1 … 0.9: each sees the camera one period late
     assert not estimate.structure.identified and "distinct configurations" in estimate.structure.reason
+
+
+def test_identifier_pairs_each_observation_with_q_at_its_time_stamp():
+    block = StructureIdentifier(ids=range(2), num_joints=1, period=0.1, identify_period=1e6)
+    context = block.CreateDefaultContext()
+    simulator = Simulator(block, context)
+    pose = np.eye(4)
+    for t, stamp in enumerate([-1.0, 0.0, 0.05, 0.2]):            # the third is stale and mistimed
+        block.GetInputPort("marker_poses").FixValue(context, MarkerObservations.of(stamp, {0: pose, 1: pose}, {}))
+        block.GetInputPort("joint_position").FixValue(context, [10.0 * t])
+        simulator.AdvanceTo(0.1 * t + 0.05)
+    poses, q = block.data(context)
+    assert q.ravel().tolist() == [0.0, 20.0] and poses.shape == (2, 2, 4, 4)
+
+
+def test_controller_restarts_its_step_for_a_new_target(learned):
+    chain, block, context, _ = learned
+    if block.GetOutputPort("forward_kinematics").Eval(context) is None:
+        block.identify_now(context), block.identify_now(context)
+    fk = block.GetOutputPort("forward_kinematics").Eval(context)
+    last = fk.structure.marker_sequence[-1]
+    controller = GPKinematicController(3, 0.1, ControllerConfig(step=0.05, min_step=1e-3))
+    c = controller.CreateDefaultContext()
+    controller.GetInputPort("joint_position").FixValue(c, np.zeros(3))
+    controller.GetInputPort("forward_kinematics").FixValue(c, AbstractValue.Make(fk))
+    errors = {}
+    for name, q_target in (("first", np.array([0.3, 0.0, 0.1])), ("second", np.array([-0.2, 0.3, 0.0]))):
+        target = RigidTransform(chain.marker_poses(q_target[None])[0, last])
+        controller.GetInputPort("target_pose").FixValue(c, target)
+        for _ in range(60):
+            c.SetDiscreteState(controller.EvalUniquePeriodicDiscreteUpdate(c))
+        q = controller.GetOutputPort("q_des").Eval(c)
+        errors[name] = np.linalg.norm(chain.marker_poses(q[None])[0, last, :3, 3] - target.translation())
+    assert errors["first"] < 0.01 and errors["second"] < 0.01, errors
