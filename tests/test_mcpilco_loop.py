@@ -95,3 +95,30 @@ def test_smoke_exploration_and_one_policy_trial_on_the_drake_cartpole(tmp_path):
     assert all(np.isfinite(t.true_states).all() for t in result.trials)
     assert (tmp_path / "trial_01.pt").is_file() and (tmp_path / "trial_01_model.pt").is_file()
     assert len(result.logs[0].costs) == 5 and np.isfinite(result.logs[0].costs).all()
+
+
+def _seed_result(successes, cpu=True):
+    """A stored seed run of the bench with trials at 3, 6, 9, 12 s of experience."""
+    trials = [{"experience_s": 3.0 * k, "success": s, "time_up": 1.5 * s, "cart_distance": 0.2,
+               "opt_s": 10.0 * k, "cost_first": 30.0, "cost_last": 20.0, **({"opt_cpu_s": 5.0 * k} if cpu else {})}
+              for k, s in enumerate(successes, start=1)]
+    return {"failed": False, "trials": trials, "opt_step_s_median": 0.2,
+            **({"opt_step_cpu_s_median": 0.1} if cpu else {}),
+            "model_study": {"rbf+mpk": {"rmse": [0.1, 0.2]}, "rbf": {"rmse": [0.3, 0.4]}}}
+
+
+def test_bench_headline_counts_success_as_a_fraction_per_experience_time():
+    from robogp.diagrams.bench import BenchOptions
+    from robogp.diagrams.mcpilco_bench import MCPilcoBenchConfig, headline, summarise
+
+    results = {"seed000": _seed_result([False, True, True, True]),
+               "seed001": _seed_result([False, False, False, True], cpu=False),
+               "seed002": {"failed": True, "error": "boom"}}
+    metrics = summarise(results, MCPilcoBenchConfig())
+    head = headline(metrics, BenchOptions())
+    assert head["seeds"] == 2 and head["runs_failed"] == 1
+    assert [head[f"success_{t}s"] for t in (3, 6, 9, 12)] == [0.0, 0.5, 0.5, 1.0]
+    assert head["time_up_12s"] == 1.5 and head["trial_opt_s_max"] == 40.0
+    assert head["opt_step_cpu_s_median"] == 0.1 and head["trial_opt_cpu_s_max"] == 20.0
+    assert head["model_rmse_rbf_mpk"] == pytest.approx(0.15) and head["model_rmse_rbf"] == pytest.approx(0.35)
+    assert np.isnan(head["pilco_success_12s"])
