@@ -21,20 +21,18 @@ import numpy as np
 import torch
 
 from robogp.diagrams.bench import BenchOptions, BenchReport
-from robogp.diagrams.kinematics_camera import RenderedUR10, pose_errors
+from robogp.diagrams.kinematics_camera import UR10_WORKSPACE_CENTER, RenderedUR10, pose_errors
 from robogp.diagrams.montecarlo import Run, run_monte_carlo
 from robogp.models.kinematics import GPForwardKinematics, identify_structure, score_all_triplets
 from robogp.models.kinematics.control import ControllerConfig, solve_joint_positions
 from robogp.models.kinematics.poses import rotation_to_ypr, wrap_angle
 from robogp.models.kinematics.waypoints import train_test_joint_signals
-from robogp.models.robots import UR10_Q_REF, random_chain, ur10_camera_pose, ur10_marker_poses
+from robogp.models.robots import random_chain, ur10_camera_pose, ur10_marker_poses
 from robogp.models.robots.ur10 import ur10_link_frames
 
-# Centre of the way-point region [rad]: the wrist turned so that the camera sees all seven
-# tags in most frames (near UR10_Q_REF the wrist hides marker 5 from it).
-UR10_WORKSPACE_CENTER = UR10_Q_REF + np.array([-0.02, -0.16, -0.2, 1.21, 1.1, 0.88])
 UR10_TRUTH = ((0, 1, 2, 3, 4, 5, 6), ("revolute",) * 6, (0, 1, 2, 3, 4, 5))
 CONTROLLER = ControllerConfig(step=0.05, max_iterations=300)
+RENDER_CHUNK = 100                 # D_tr frames a rendering run
 
 
 @dataclass(frozen=True)
@@ -60,9 +58,9 @@ class KinematicsBenchConfig:
     fk_test: int = 2121
     targets: int = 5
     camera: str = "rendered"
-    camera_width: int = 640
-    camera_height: int = 480
-    camera_check_frames: int = 40
+    camera_width: int = 960
+    camera_height: int = 720
+    camera_check_frames: int = 24
     seed: int = 0
 
 
@@ -125,22 +123,19 @@ class UR10Camera:
         self.config, self.rendered = config, config.camera == "rendered"
         self._rig = RenderedUR10(config.camera_width, config.camera_height) if self.rendered else None
         self._rng = np.random.default_rng([config.seed, 10])
-        self.frames, self.detect_s = 0, 0.0
 
     def measure(self, q: np.ndarray) -> np.ndarray:
         if not self.rendered:
             return add_camera_noise(ur10_poses(q), self.config.position_noise, self.config.rotation_noise, self._rng)
-        frames = self._rig.marker_poses(q)
-        self.frames, self.detect_s = self.frames + len(q), self.detect_s + frames.detect_s
-        return frames.poses
+        return self._rig.marker_poses(q).poses
 
 
 def camera_check(config: KinematicsBenchConfig) -> dict:
-    """MarkerCamera speed at 640×480 and pose errors at 640×480 and 1280×960 on random views."""
+    """MarkerCamera speed and pose errors at 640×480, 1280×960 and the run's size on random views."""
     _, q, _ = train_test_joint_signals(UR10_WORKSPACE_CENTER, config.waypoint_span, config.waypoints,
                                        config.camera_check_frames, 2, seed=config.seed + 7)
     out = {}
-    for width, height in ((640, 480), (1280, 960)):
+    for width, height in sorted({(640, 480), (1280, 960), (config.camera_width, config.camera_height)}):
         frames = RenderedUR10(width, height).marker_poses(q)
         position, angle = pose_errors(frames.poses, frames.truth)
         out[f"{width}x{height}"] = {
@@ -150,12 +145,11 @@ def camera_check(config: KinematicsBenchConfig) -> dict:
     return out
 
 
-def ur10_experiments(config: KinematicsBenchConfig, out, resume: bool = False) -> dict:
+def ur10_experiments(config: KinematicsBenchConfig, out, resume: bool = False, workers: int = 1) -> dict:
     """§2.6.2–2.6.4 on D_tr / D_test through the same way-points, measured by `config.camera`."""
-    _, q, q_test = train_test_joint_signals(UR10_WORKSPACE_CENTER, config.waypoint_span, config.waypoints,
-                                            config.train_samples, config.fk_test, seed=config.seed + 100)
+    q, q_test = ur10_train_signals(config)
     camera = UR10Camera(config)
-    poses = _cached(out / f"ur10_{config.camera}_train.npy", lambda: camera.measure(q), resume)
+    poses = render_train_set(config, out, resume, workers) if camera.rendered else camera.measure(q)
     curve, samples_to_correct, identify_s, structure = [], -1, float("nan"), None
     for count in config.ur10_samples:
         start = time.perf_counter()
@@ -176,14 +170,36 @@ def ur10_experiments(config: KinematicsBenchConfig, out, resume: bool = False) -
     return {**result, **fk_and_control(config, structure, q, poses, q_test, camera)}
 
 
-def _cached(path, compute, resume: bool):
-    """np.load(path) when resuming and it exists, else compute() saved there."""
-    if resume and path.exists():
-        return np.load(path)
-    value = compute()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    np.save(path, value)
-    return value
+def ur10_train_signals(config: KinematicsBenchConfig) -> tuple[np.ndarray, np.ndarray]:
+    """q of D_tr (train_samples, 6) and of D_test (fk_test, 6) [rad]."""
+    _, q, q_test = train_test_joint_signals(UR10_WORKSPACE_CENTER, config.waypoint_span, config.waypoints,
+                                            config.train_samples, config.fk_test, seed=config.seed + 100)
+    return q, q_test
+
+
+def render_chunk(config: dict, start: int, stop: int, path: str) -> dict:
+    """Renders frames start:stop of D_tr, saves their marker poses (stop − start, 7, 4, 4) at `path`."""
+    torch.set_num_threads(1)
+    config = KinematicsBenchConfig(**{**config, "ur10_samples": tuple(config["ur10_samples"])})
+    q, _ = ur10_train_signals(config)
+    frames = RenderedUR10(config.camera_width, config.camera_height).marker_poses(q[start:stop])
+    np.save(path, frames.poses)
+    return {"frames": stop - start, "render_s": frames.render_s, "detect_s": frames.detect_s}
+
+
+def render_train_set(config: KinematicsBenchConfig, out, resume: bool, workers: int) -> np.ndarray:
+    """D_tr's marker poses through the rendered camera, in chunks of RENDER_CHUNK frames run
+    (and stored, for --resume) as Monte Carlo runs."""
+    store = out / f"ur10_render_{config.camera_width}x{config.camera_height}"
+    bounds = list(range(0, config.train_samples, RENDER_CHUNK)) + [config.train_samples]
+    runs = [Run(f"frames_{a:05d}", dict(config=asdict(config), start=a, stop=b,
+                                        path=str(store / f"frames_{a:05d}.npy")))
+            for a, b in zip(bounds[:-1], bounds[1:])]
+    results = run_monte_carlo(runs, render_chunk, store, resume=resume, quiet=True, label="frames", workers=workers)
+    failed = [key for key, r in results.items() if r["failed"]]
+    if failed:
+        raise RuntimeError(f"rendering D_tr failed in chunks {failed}: {results[failed[0]].get('error')}")
+    return np.concatenate([np.load(run.args["path"]) for run in runs])
 
 
 def _residual_summary(s) -> dict:
@@ -323,10 +339,10 @@ def run(options: BenchOptions) -> BenchReport:
     pair_correct = sum(all(_pair_correct(row, config) for row in r["triplets"]) for r in finished)
     triplets_correct = sum(_pair_correct(row, config) for row in rows)
     camera = camera_check(config)
-    ur10 = ur10_experiments(config, options.out / "kinematics_runs", options.resume)
+    ur10 = ur10_experiments(config, options.out / "kinematics_runs", options.resume, options.workers)
     nan6 = [float("nan")] * 6
     fk, ctrl, ctrl2 = ur10.get("fk_rmse", nan6), ur10.get("ctrl_rmse", nan6), ur10.get("ctrl2_rmse", nan6)
-    low, high = camera["640x480"], camera["1280x960"]
+    low, used = camera["640x480"], camera[f"{config.camera_width}x{config.camera_height}"]
     headline = {
         "mc_noiseless_triplets_correct": int(triplets_correct), "mc_noiseless_triplets_total": len(rows),
         "mc_noiseless_robots_all_correct": int(pair_correct),
@@ -337,10 +353,11 @@ def run(options: BenchOptions) -> BenchReport:
         "ur10_samples_to_correct": ur10["samples_to_correct"], "ur10_identify_s": ur10["identify_s"],
         "ur10_identify_s_2103": ur10.get("identify_s_all_samples", float("nan")),
         "camera_fps": low["detect_fps"], "camera_render_fps": low["render_fps"],
-        "camera_median_pos_err_m": high["median_position_error_m"],
-        "camera_median_rot_err_deg": high["median_rotation_error_deg"],
-        "camera_median_pos_err_m_640": low["median_position_error_m"],
-        "camera_median_rot_err_deg_640": low["median_rotation_error_deg"],
+        "camera_resolution": f"{config.camera_width}x{config.camera_height}",
+        "camera_median_pos_err_m": used["median_position_error_m"],
+        "camera_median_rot_err_deg": used["median_rotation_error_deg"],
+        **{f"camera_median_{kind}_{size.split('x')[0]}": camera[size][f"median_{name}"] for size in camera
+           for kind, name in (("pos_err_m", "position_error_m"), ("rot_err_deg", "rotation_error_deg"))},
         **{f"fk_rmse_{k}": v for k, v in zip(POSE_KEYS, fk)},
         **{f"ctrl_rmse_{k}": v for k, v in zip(POSE_KEYS, ctrl)},
         **{f"ctrl2_rmse_{k}": v for k, v in zip(POSE_KEYS, ctrl2)},

@@ -20,9 +20,12 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
 from robogp.models.kinematics.markers import camera_matrix, detect_markers
-from robogp.models.robots import UR10_MARKER_IDS, ur10_camera_pose, ur10_urdf
+from robogp.models.robots import UR10_MARKER_IDS, UR10_Q_REF, ur10_camera_pose, ur10_urdf
 
 FOV_Y = np.deg2rad(45)             # vertical field of view [rad]
+# Centre of the UR10's way-point region [rad]: the wrist turned so that the camera sees all
+# seven tags in most frames (near UR10_Q_REF the wrist hides marker 5 from it).
+UR10_WORKSPACE_CENTER = UR10_Q_REF + np.array([-0.02, -0.16, -0.2, 1.21, 1.1, 0.88])
 
 
 def add_rgbd_sensor(builder, scene_graph, X_WC, width: int, height: int, fov_y: float = FOV_Y) -> RgbdSensor:

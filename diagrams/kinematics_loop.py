@@ -29,19 +29,17 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, InputPortIndex
 from pydrake.systems.primitives import Demultiplexer, MatrixGain, PortSwitch, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from robogp.diagrams.kinematics_camera import add_rgbd_sensor
+from robogp.diagrams.kinematics_camera import UR10_WORKSPACE_CENTER, add_rgbd_sensor
 from robogp.models.kinematics.control import ControllerConfig, pose_vector_of
 from robogp.models.kinematics.markers import camera_matrix
 from robogp.models.kinematics.poses import rotation_to_ypr, wrap_angle
 from robogp.models.kinematics.waypoints import random_waypoints, waypoint_trajectory
-from robogp.models.robots import UR10_MARKER_IDS, UR10_Q_REF, ur10_camera_pose, ur10_urdf
+from robogp.models.robots import UR10_MARKER_IDS, ur10_camera_pose, ur10_urdf
 from robogp.systems.gp_kinematic_controller import GPKinematicController
 from robogp.systems.ideal_marker_camera import IdealMarkerCamera
 from robogp.systems.marker_camera import MarkerCamera
 from robogp.systems.structure_identifier import StructureIdentifier
 
-# The way-point region's centre [rad]: the wrist turned so that the camera sees all seven tags.
-UR10_WORKSPACE_CENTER = UR10_Q_REF + np.array([-0.02, -0.16, -0.2, 1.21, 1.1, 0.88])
 WAYPOINTS, CONTROLLER = InputPortIndex(1), InputPortIndex(2)        # PortSwitch inputs (0 is its selector)
 
 

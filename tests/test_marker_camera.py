@@ -83,7 +83,7 @@ def test_rendered_rig_truth_matches_the_dh_model_and_its_detections_are_close():
     from robogp.diagrams.kinematics_camera import RenderedUR10, pose_errors
 
     q = UR10_WORKSPACE_CENTER + np.random.default_rng(1).uniform(-0.2, 0.2, (2, 6))
-    frames = RenderedUR10(640, 480).marker_poses(q)
+    frames = RenderedUR10(WIDTH, HEIGHT).marker_poses(q)
     assert np.allclose(frames.truth, ur10_poses(q), atol=1e-9)          # URDF + plant against DH formulas
     assert np.isfinite(frames.poses[..., 0, 0]).sum() >= 10
     position, angle = pose_errors(frames.poses, frames.truth)

@@ -6,7 +6,10 @@ and some are missing, a second pass with SUBPIX refinement adds the ones it find
 AprilTag refinement was reported to drop clean tags in Drake renders. In 8 random UR10
 views (2 m, 12 cm tags) at 640×480 and 1280×960, APRILTAG, SUBPIX, CONTOUR and no
 refinement found the same ids; pose errors were 2.3 mm / 1.0° (median) at 640×480 and
-0.7 mm / 0.34° at 1280×960, so the camera's default is 1280×960. The marker frame is OpenCV's tag frame:
+0.7 mm / 0.34° at 1280×960, so the camera's default is 1280×960. A tag whose two IPPE
+poses reproject almost equally well (ratio below AMBIGUITY_RATIO) yet differ by more than
+AMBIGUITY_ANGLE is dropped: those flips
+reached 80° and spoil the RMS residuals of §2.4.3. The marker frame is OpenCV's tag frame:
 origin at the tag centre, x right, y up, z out of the tag.
 """
 
@@ -23,6 +26,8 @@ DICTIONARY = cv2.aruco.DICT_APRILTAG_36h11
 PRIMARY_REFINEMENT = cv2.aruco.CORNER_REFINE_APRILTAG
 FALLBACK_REFINEMENT = cv2.aruco.CORNER_REFINE_SUBPIX
 PNP_METHOD = cv2.SOLVEPNP_IPPE_SQUARE
+AMBIGUITY_RATIO = 3.0              # second IPPE pose's reprojection error over the best's, below it and
+AMBIGUITY_ANGLE = np.deg2rad(15.0) # the two rotations this far apart [rad]: the tag is dropped
 
 
 @dataclass(frozen=True)
@@ -82,18 +87,35 @@ def detect_corners(image: np.ndarray, ids=None) -> dict[int, np.ndarray]:
     return found
 
 
-def marker_pose(corners: np.ndarray, K: np.ndarray, tag_size: float = TAG_SIZE) -> tuple[np.ndarray, float]:
-    """X_CM (4, 4) [m] of one tag from its corners (4, 2) [px] and its RMS reprojection error [px]."""
+def marker_pose(corners: np.ndarray, K: np.ndarray, tag_size: float = TAG_SIZE,
+                ambiguity_ratio: float = AMBIGUITY_RATIO) -> tuple[np.ndarray, float]:
+    """X_CM (4, 4) [m] of one tag from its corners (4, 2) [px] and its RMS reprojection error [px].
+
+    IPPE_SQUARE gives two poses; when the second's reprojection error is below
+    `ambiguity_ratio` times the best's and the two rotations differ by more than
+    AMBIGUITY_ANGLE, the tag's orientation is ambiguous (the flip of a small or oblique
+    tag) and (None, inf) is returned, as for a failed solve.
+    """
     object_points = tag_corners(tag_size)
     image_points = corners.astype(np.float64)
-    ok, rvec, tvec = cv2.solvePnP(object_points, image_points, K, None, flags=PNP_METHOD)
-    if not ok:
+    count, rvecs, tvecs, errors = cv2.solvePnPGeneric(object_points, image_points, K, None, flags=PNP_METHOD)
+    if not count:
         return None, np.inf
+    errors = np.ravel(errors)
+    if count > 1 and errors[1] < ambiguity_ratio * errors[0] and _angle_between(rvecs[0], rvecs[1]) > AMBIGUITY_ANGLE:
+        return None, np.inf
+    rvec, tvec = rvecs[0], tvecs[0]
     projected, _ = cv2.projectPoints(object_points, rvec, tvec, K, None)
     error = float(np.sqrt(np.mean(np.sum((projected.reshape(4, 2) - image_points) ** 2, axis=1))))
     X = np.eye(4)
     X[:3, :3], X[:3, 3] = cv2.Rodrigues(rvec)[0], tvec.ravel()
     return X, error
+
+
+def _angle_between(rvec_1, rvec_2) -> float:
+    """The angle [rad] of the rotation between two Rodrigues vectors."""
+    relative = cv2.Rodrigues(rvec_1)[0].T @ cv2.Rodrigues(rvec_2)[0]
+    return float(np.arccos(np.clip((np.trace(relative) - 1) / 2, -1.0, 1.0)))
 
 
 def detect_markers(image: np.ndarray, K: np.ndarray, time: float = 0.0, tag_size: float = TAG_SIZE,
