@@ -186,7 +186,7 @@ def summarise(results: dict, cfg: MCPilcoBenchConfig) -> dict:
         "opt_step_cpu_s_median_per_seed": [r["opt_step_cpu_s_median"] for r in ok
                                            if "opt_step_cpu_s_median" in r],
         "trial_opt_s": [[t["opt_s"] for t in r["trials"]] for r in ok],
-        "trial_opt_cpu_s": [[t["opt_cpu_s"] for t in r["trials"] if "opt_cpu_s" in t] for r in ok],
+        "trial_opt_cpu_s": [[t["opt_cpu_s"] for t in r["trials"] if t.get("opt_cpu_s")] for r in ok],  # 0: not measured
         "cost_first_last": [[(t["cost_first"], t["cost_last"]) for t in r["trials"]] for r in ok],
         "model_rmse_per_step": {k: np.mean(v, axis=0).tolist() if v else [] for k, v in rmse.items()},
         "model_rmse_mean": {k: float(np.mean([np.mean(x) for x in v])) if v else math.nan
