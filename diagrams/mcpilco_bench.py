@@ -28,6 +28,10 @@ from robogp.models.mcpilco import (MCPilcoConfig, SpeedIntegrationModel, initial
                                    latest_checkpoint, rollout, run_mcpilco, time_optimisation_step,
                                    trial_metrics)
 
+EXPERIENCE_COUNTING = ("experience = seconds of real data the policy was trained on: the policy of "
+                       "trial k (k = 1..4) learned from the 3 s exploration and trials 1..k-1, so its "
+                       "own trial is the '3k s' one; success, time up and cart distance are of that "
+                       "trial's true states")
 PILCO_NOTE = ("TorchRL PILCO baseline not run (pilco_* keys are NaN): torchrl 0.15.0 downloads from "
               "PyPI and ships PILCO (modules/models/gp.py, rbf_controller.py, objectives/pilco.py), "
               "but no optional extra robogp[peers] is wired yet; the session's CPU (2 shared cores, "
@@ -179,7 +183,9 @@ def summarise(results: dict, cfg: MCPilcoBenchConfig) -> dict:
                       "seeds": len(g["success"])} for t, g in by_time.items()}
     rmse = {kind: [r["model_study"][kind]["rmse"] for r in ok] for kind in ("rbf+mpk", "rbf")}
     return {
+        "experience_counting": EXPERIENCE_COUNTING,
         "experience": experience,
+        "seeds_protocol": cfg.seeds,
         "seeds_ok": len(ok),
         "failed": [{"key": k, "error": r["error"]} for k, r in results.items() if r["failed"]],
         "opt_step_s_median_per_seed": [r["opt_step_s_median"] for r in ok],
