@@ -14,8 +14,8 @@ from robogp.diagrams.robot_diagram import (RobotDiagramConfig, RobotHandles, Rob
 from robogp.models.drives import UR10_DRIVE
 from robogp.models.friction import ur10_friction
 from robogp.models.robots import UR10_Q_REF, ur10_urdf
-from robogp.models.trajectories import (cartesian_circle, random_hemisphere_waypoints,
-                                        random_sinusoids)
+from robogp.models.trajectories import (QuinticWaypoints, cartesian_circle,
+                                        random_hemisphere_waypoints, random_sinusoids)
 
 UR10_TOOL_FRAME = "dh_6"        # the flange (DH frame 6)
 
@@ -26,6 +26,9 @@ class UR10Config(RobotDiagramConfig):
 
     position_std: of the sinusoids about UR10_Q_REF [rad]; num_waypoints and
     max_joint_speed [rad/s] of hemisphere reaching (points 0.5–1.1 m from the base, z ≥ 0);
+    wrist_range [rad]: with reaching, each way-point also turns joint 6 to a uniform
+    random angle within ±wrist_range of UR10_Q_REF's (0: joint 6 stays, as the position
+    IK leaves it), at most max_joint_speed;
     circle_radius [m] and circle_speed [m/s]: the Cartesian circle of §3.4/§4.6, centred
     circle_radius behind the flange's position at UR10_Q_REF, in a horizontal plane.
     """
@@ -35,6 +38,7 @@ class UR10Config(RobotDiagramConfig):
     position_std: float = 0.25
     num_waypoints: int = 10
     max_joint_speed: float = 1.0
+    wrist_range: float = 0.0
     circle_radius: float = 0.3
     circle_speed: float = 0.03
 
@@ -62,10 +66,11 @@ def _ur10_trajectory(config: UR10Config, plant: MultibodyPlant):
         return random_sinusoids(UR10_Q_REF, config.position_std, config.num_sinusoids,
                                 config.max_angular_velocity, config.seed)
     if config.trajectory == "waypoints":
-        return random_hemisphere_waypoints(plant, tool, UR10_Q_REF,
-                                           num_points=config.num_waypoints,
-                                           max_joint_speed=config.max_joint_speed,
-                                           seed=config.seed)
+        reaching = random_hemisphere_waypoints(plant, tool, UR10_Q_REF,
+                                               num_points=config.num_waypoints,
+                                               max_joint_speed=config.max_joint_speed,
+                                               seed=config.seed)
+        return _turn_wrist(reaching, config) if config.wrist_range > 0 else reaching
     if config.trajectory == "circle":
         context = plant.CreateDefaultContext()
         plant.SetPositions(context, UR10_Q_REF)
@@ -75,6 +80,17 @@ def _ur10_trajectory(config: UR10Config, plant: MultibodyPlant):
                                 radius=config.circle_radius, speed=config.circle_speed)
     raise ValueError(f"config.trajectory: expected 'sinusoids', 'waypoints' or 'circle', "
                      f"got {config.trajectory!r}")
+
+
+def _turn_wrist(reaching: QuinticWaypoints, config: UR10Config) -> QuinticWaypoints:
+    """`reaching` with joint 6 sent to a random angle at every way-point but the start;
+    a segment lasts long enough that joint 6's quintic peaks at most at max_joint_speed."""
+    rng = np.random.default_rng([config.seed, 6])
+    waypoints = reaching.waypoints.copy()
+    waypoints[1:, 5] = UR10_Q_REF[5] + rng.uniform(-config.wrist_range, config.wrist_range,
+                                                   waypoints.shape[0] - 1)
+    wrist = 1.875 * np.abs(np.diff(waypoints[:, 5])) / config.max_joint_speed
+    return QuinticWaypoints(waypoints, np.maximum(reaching.durations, wrist))
 
 
 UR10_SPEC = RobotSpec(
