@@ -1,5 +1,6 @@
 """Inverse-dynamics estimators: GIP against RBF on SCARA data, the shared fit/predict
-interface of every estimator, and bad input."""
+interface of every estimator, the joint-terms and friction options, saving and loading,
+and bad input."""
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ import torch
 from robogp.diagrams.datasets import generate_dataset
 from robogp.models.dynamics import (FEInverseDynamics, GIPInverseDynamics, NNInverseDynamics,
                                     PPInverseDynamics, RBFInverseDynamics, RigidBodyRegressor,
-                                    SPInverseDynamics, nmse)
+                                    SPInverseDynamics, load_gp_estimator, nmse)
 from robogp.models.robots import scara_urdf_text
 
 SCARA_TYPES = ("revolute", "revolute", "prismatic", "revolute")
@@ -85,3 +86,55 @@ def test_every_estimator_refuses_wrong_joint_counts_nan_and_predicting_unfitted(
         _estimators()[name].fit(q[:20], qd[:20], qdd[:20], tau[:19])
     with pytest.raises(ValueError, match="predict_torque"):
         fitted[name].predict_torque(np.zeros(6), np.zeros(4))
+
+
+def test_joint_terms_let_least_squares_recover_rotor_inertia_and_kinetic_friction(scara):
+    (q, qd, qdd, tau), _ = scara
+    regressor = RigidBodyRegressor(scara_urdf_text())
+    rotor, viscous, coulomb = np.array([0.5, 0.2, 3.0, 0.05]), np.array([1.0, 0.5, 20.0, 0.05]), \
+        np.array([2.0, 1.5, 15.0, 0.3])
+    motor = tau + rotor * qdd + viscous * qd + coulomb * np.tanh(qd / 1e-2)
+    plain = FEInverseDynamics(regressor).fit(q, qd, qdd, motor)
+    extended = FEInverseDynamics(regressor, joint_terms=True).fit(q, qd, qdd, motor)
+    assert nmse(motor, extended.predict(q, qd, qdd)).max() < 1e-12
+    assert nmse(motor, plain.predict(q, qd, qdd)).max() > 1e-3
+    per_joint = extended.weights_[regressor.num_parameters:].numpy().reshape(4, 3)
+    assert np.allclose(per_joint[:, 1:], np.stack([viscous, coulomb], axis=1), rtol=1e-6)
+
+
+def test_gip_with_friction_learns_coulomb_friction_that_plain_gip_cannot(scara):
+    (q, qd, qdd, tau), (q_test, qd_test, qdd_test, tau_test) = scara
+    coulomb = np.array([2.0, 1.5, 15.0, 0.3])
+    motor, motor_test = (t + coulomb * np.tanh(v / 1e-2) for t, v in ((tau, qd), (tau_test, qd_test)))
+    errors = {}
+    for friction in (False, True):
+        model = GIPInverseDynamics(SCARA_TYPES, friction=friction, max_iter=60).fit(q, qd, qdd, motor)
+        errors[friction] = nmse(motor_test, model.predict(q_test, qd_test, qdd_test))
+        one = model.predict_torque(np.concatenate([q_test[4], qd_test[4]]), qdd_test[4])
+        assert np.allclose(one, model.predict(q_test[4:5], qd_test[4:5], qdd_test[4:5])[0])
+    assert (errors[True] < 0.5 * errors[False]).all()
+
+
+@pytest.mark.parametrize("name", ["gip", "rbf", "pp", "sp"])
+def test_a_saved_gp_estimator_loads_and_predicts_the_same(fitted, scara, name, tmp_path):
+    (q, qd, qdd, _), _ = scara
+    regressor = fitted["pp"].regressor
+    path = fitted[name].save(tmp_path / name)
+    loaded = load_gp_estimator(path, regressor=regressor)
+    assert type(loaded) is type(fitted[name])
+    assert np.allclose(loaded.predict(q[:9], qd[:9], qdd[:9]), fitted[name].predict(q[:9], qd[:9], qdd[:9]),
+                       rtol=1e-10, atol=1e-10)
+    x = np.concatenate([q[2], qd[2]])
+    assert np.allclose(loaded.predict_torque(x, qdd[2]), fitted[name].predict_torque(x, qdd[2]))
+
+
+def test_loading_refuses_a_missing_regressor_and_a_foreign_folder(fitted, tmp_path):
+    path = fitted["pp"].save(tmp_path / "pp")
+    with pytest.raises(ValueError, match="regressor"):
+        load_gp_estimator(path)
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "estimator.json").write_text('{"format": 1, "type": "Pickle"}')
+    with pytest.raises(ValueError, match="saved GP estimator"):
+        load_gp_estimator(tmp_path / "other")
+    with pytest.raises(ValueError, match="not fitted"):
+        GIPInverseDynamics(SCARA_TYPES).save(tmp_path / "unfitted")

@@ -1,11 +1,15 @@
-"""The GIP kernel (3.11): its input map (3.8), its Gram matrix against the product of its
-factors written out, positive semi-definiteness, and bad joint types."""
+"""The GIP kernel (3.11): its input map (3.8) in torch and numpy, its Gram matrix against
+the product of its factors written out, positive semi-definiteness, the fast one-query
+posterior mean against the GP's, and bad joint types."""
 
 import numpy as np
 import pytest
 import torch
 
-from robogp.models.dynamics import gip_feature_count, gip_features, gip_kernel, velocity_products
+from robogp.models.dynamics import (GIPMean, gip_feature_count, gip_features, gip_kernel,
+                                    velocity_products)
+from robogp.models.gp import ExactGP
+from robogp.models.kernels import RBF, Linear
 
 SCARA_TYPES = ("revolute", "revolute", "prismatic", "revolute")
 
@@ -74,3 +78,45 @@ def test_gram_is_symmetric_positive_semidefinite():
 def test_unknown_joint_types_are_refused(types):
     with pytest.raises(ValueError, match="joint_types"):
         gip_kernel(types)
+
+
+def test_numpy_features_equal_the_torch_features():
+    q, qd, qdd = _states(4, 9, 5)
+    as_numpy = gip_features(q, qd, qdd, SCARA_TYPES)
+    as_torch = gip_features(*map(torch.as_tensor, (q, qd, qdd)), SCARA_TYPES)
+    assert isinstance(as_numpy, np.ndarray) and np.allclose(as_numpy, as_torch.numpy(), rtol=1e-14)
+
+
+def _random_gp(kernel, x, outputs=3, seed=6):
+    """An ExactGP of `outputs` columns on x with hyperparameters drawn at random."""
+    generator = torch.Generator().manual_seed(seed)
+    y = torch.randn(x.shape[0], outputs, generator=generator, dtype=torch.float64)
+    gp = ExactGP(kernel, noise_std=0.3).fit(x, y, optimizer=None)
+    with torch.no_grad():
+        for parameter in gp.hyper_.parameters():
+            parameter.add_(0.4 * torch.randn(parameter.shape, generator=generator, dtype=torch.float64))
+    return gp.condition_on(x, y)          # caches α for the perturbed hyperparameters
+
+
+@pytest.mark.parametrize("friction", [False, True])
+def test_fast_mean_equals_the_gp_posterior_mean(friction):
+    x = torch.as_tensor(gip_features(*_states(4, 60, 7), SCARA_TYPES))
+    kernel = gip_kernel(SCARA_TYPES)
+    if friction:
+        extra = torch.as_tensor(np.random.default_rng(8).normal(size=(60, 8)))
+        x = torch.cat([x, extra], dim=1)
+        kernel = kernel + Linear(8, variances=0.5, active=list(range(21, 29)))
+    gp = _random_gp(kernel, x)
+    mean = GIPMean(gp)
+    queries = x[:5].numpy() + 0.1
+    expected = gp.predict(torch.as_tensor(queries), return_var=False).numpy()
+    answered = np.stack([mean(row) for row in queries])
+    assert np.abs(expected).max() > 1e-2
+    assert np.allclose(answered, expected, rtol=1e-10, atol=1e-12)
+
+
+def test_fast_mean_refuses_a_kernel_that_is_not_gip():
+    x = torch.as_tensor(np.random.default_rng(9).normal(size=(10, 3)))
+    gp = ExactGP(RBF(3), noise_std=0.3).fit(x, x[:, 0], optimizer=None)
+    with pytest.raises(ValueError, match="GIPMean"):
+        GIPMean(gp)

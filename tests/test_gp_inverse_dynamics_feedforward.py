@@ -1,5 +1,6 @@
-"""GPInverseDynamicsFeedforward in isolation (FixValue, forced discrete updates) and in
-the UR10 loop, where GIP feed-forward plus PD tracks better than PD alone."""
+"""GPInverseDynamicsFeedforward in isolation (FixValue, forced discrete updates), with a
+saved and reloaded model, and in the UR10 loop (without friction), where GIP
+feed-forward plus PD tracks better than PD alone."""
 
 
 import numpy as np
@@ -8,7 +9,7 @@ import pytest
 from robogp.diagrams.datasets import generate_dataset
 from robogp.diagrams.inverse_dynamics_loop import TrackingConfig, compare_tracking, motor_torque
 from robogp.diagrams.ur10 import UR10Config
-from robogp.models.dynamics import GIPInverseDynamics
+from robogp.models.dynamics import GIPInverseDynamics, load_gp_estimator
 from robogp.systems.gp_inverse_dynamics_feedforward import GPInverseDynamicsFeedforward
 
 SCARA_TYPES = ("revolute", "revolute", "prismatic", "revolute")
@@ -59,6 +60,20 @@ def test_an_unfitted_model_or_a_bad_period_is_refused(scara_model):
         GPInverseDynamicsFeedforward(GIPInverseDynamics(SCARA_TYPES), period=0.002)
     with pytest.raises(ValueError, match="period"):
         GPInverseDynamicsFeedforward(scara_model[0], period=0.0)
+
+
+def test_a_saved_and_loaded_model_drives_the_block_to_the_same_torque(scara_model, tmp_path):
+    model, data = scara_model
+    loaded = load_gp_estimator(model.save(tmp_path / "gip"))
+    x, a = np.concatenate([data.q[20], data.qd[20]]), data.qdd[20]
+    torques = []
+    for estimator in (model, loaded):
+        block = GPInverseDynamicsFeedforward(estimator, period=1.0 / 512)
+        context = block.CreateDefaultContext()
+        block.GetInputPort("desired_state").FixValue(context, x)
+        block.GetInputPort("desired_acceleration").FixValue(context, a)
+        torques.append(_update(block, context)[0])
+    assert np.allclose(torques[0], torques[1], rtol=1e-10, atol=1e-10)
 
 
 def test_gip_feedforward_plus_pd_tracks_the_ur10_better_than_pd_alone():

@@ -13,15 +13,18 @@ from torch import nn
 
 from robogp.models.arrays import DEFAULT_DTYPE
 from robogp.models.dynamics.base import InverseDynamicsEstimator
+from robogp.models.dynamics.joint_terms import regressor_matrix
 from robogp.models.dynamics.regressor import RigidBodyRegressor
 
 
 class FEInverseDynamics(InverseDynamicsEstimator):
-    """Least squares on Φ^d of the nominal model; learned state ``weights_`` (P,)."""
+    """Least squares on Φ^d of the nominal model; learned state ``weights_`` (P,).
+    joint_terms: Φ^d extended by `with_joint_terms` (P + 3n weights)."""
 
-    def __init__(self, regressor: RigidBodyRegressor):
+    def __init__(self, regressor: RigidBodyRegressor, *, joint_terms: bool = False):
         self.regressor = regressor
         self.num_joints = regressor.num_joints
+        self.joint_terms = bool(joint_terms)
 
     def _fit(self, q, qd, qdd, tau):
         phi = self._phi(q, qd, qdd)
@@ -33,7 +36,7 @@ class FEInverseDynamics(InverseDynamicsEstimator):
         return self._phi(q, qd, qdd) @ self.weights_
 
     def _phi(self, q, qd, qdd) -> torch.Tensor:
-        return torch.as_tensor(self.regressor(q.numpy(), qd.numpy(), qdd.numpy()), dtype=q.dtype)
+        return regressor_matrix(self.regressor, q, qd, qdd, self.joint_terms)
 
 
 class NNInverseDynamics(InverseDynamicsEstimator):

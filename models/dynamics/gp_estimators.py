@@ -2,21 +2,31 @@
 
 GIP (3.11) on x̄ = `gip_features`; RBF (non-parametric) on x = [q, q̇, q̈]; PP (3.6), the
 linear kernel φ_iᵀ Σ_w φ_i' on row i of the nominal regressor Φ^d with w̄ = 0 and
-diagonal Σ_w; SP (3.7), PP plus an RBF on x. Each joint's torque is centred and divided
-by its standard deviation for training. Hyperparameters by L-BFGS-B on the marginal
-likelihood, optionally on `train_samples` evenly spaced samples (the posterior then
-conditions on all). Prediction: the posterior mean, O(N) per query.
+diagonal Σ_w; SP (3.7), PP plus an RBF on x. Options beyond chapter 3: ``friction=True``
+adds to GIP a linear kernel on [q̇, tanh(q̇/σ_v)] (viscous and Coulomb friction, (4.6);
+x̄ of (3.8) has no term linear in q̇), ``joint_terms=True`` extends PP's and SP's Φ^d
+with each joint's rotor inertia and kinetic friction (the UR10 model of §3.4.2; see
+`joint_terms`). Each joint's torque is divided by its root mean square for training
+and, for GIP and RBF, centred first; PP and SP keep the zero prior mean of (3.6) (w̄ = 0),
+which a data mean would bias, as Φ^d has no constant feature. Hyperparameters by L-BFGS-B on the marginal likelihood, optionally on
+`train_samples` evenly spaced samples (the posterior then conditions on all).
+Prediction: the posterior mean, O(N) per query. ``save(directory)`` writes JSON and one
+`ExactGP` file per GP; `load_gp_estimator` reads it back.
 """
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 import torch
 
 from robogp.models.dynamics.base import InverseDynamicsEstimator
-from robogp.models.dynamics.gip import ProductMPKMean, check_joint_types, gip_features, gip_kernel
+from robogp.models.dynamics.gip import (GIPMean, check_joint_types, gip_feature_count,
+                                        gip_features, gip_kernel)
+from robogp.models.dynamics.joint_terms import VELOCITY_SCALE, friction_features, regressor_matrix
 from robogp.models.dynamics.regressor import RigidBodyRegressor
 from robogp.models.gp import ExactGP
 from robogp.models.kernels import RBF, Kernel, Linear
@@ -24,12 +34,19 @@ from robogp.models.kernels import RBF, Kernel, Linear
 
 class GPInverseDynamics(InverseDynamicsEstimator):
     """Shared fit/predict of the GP estimators. Subclasses give `_designs` (one input
-    matrix shared by every joint, or one per joint) and `_kernel` (its prior)."""
+    matrix shared by every joint, or one per joint) and `_kernel` (its prior).
 
-    def __init__(self, num_joints: int, *, noise_std: float = 0.05, max_iter: int = 200,
-                 restarts: int = 0, train_samples: int | None = None, seed: int = 0):
+    noise_std: initial σ_n and min_noise_std its floor, in units of the scaled torque
+    (1 = the joint's RMS); max_iter, restarts: of L-BFGS-B; train_samples: the evenly
+    spaced subset for the hyperparameters (None: all); seed: of the restarts.
+    """
+
+    def __init__(self, num_joints: int, *, noise_std: float = 0.05, min_noise_std: float = 0.0,
+                 max_iter: int = 200, restarts: int = 0, train_samples: int | None = None,
+                 seed: int = 0):
         self.num_joints = int(num_joints)
-        self.noise_std, self.max_iter, self.restarts = noise_std, max_iter, restarts
+        self.noise_std, self.min_noise_std = noise_std, float(min_noise_std)
+        self.max_iter, self.restarts = max_iter, restarts
         self.train_samples, self.seed = train_samples, seed
 
     def _designs(self, q, qd, qdd) -> list[torch.Tensor]:
@@ -38,8 +55,39 @@ class GPInverseDynamics(InverseDynamicsEstimator):
     def _kernel(self, design: torch.Tensor) -> Kernel:
         raise NotImplementedError
 
+    def _options(self) -> dict:
+        """The constructor's keyword options, as JSON (subclasses add theirs)."""
+        return {"noise_std": self.noise_std, "min_noise_std": self.min_noise_std,
+                "max_iter": self.max_iter, "restarts": self.restarts,
+                "train_samples": self.train_samples, "seed": self.seed}
+
+    def save(self, directory) -> Path:
+        """Writes the fitted estimator to `directory` (created): ``estimator.json`` (type,
+        options, output offset and scale) and ``gp<k>.pt`` per GP (`ExactGP.save`)."""
+        if not getattr(self, "fitted_", False):
+            raise ValueError(f"this {type(self).__name__} is not fitted yet: nothing to save")
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        meta = {"format": SAVE_FORMAT, "type": type(self).__name__, "num_joints": self.num_joints,
+                "options": self._options(), "offset": self.offset_.tolist(),
+                "scale": self.scale_.tolist(), "gps": len(self.gps_)}
+        (directory / "estimator.json").write_text(json.dumps(meta, indent=1))
+        for k, gp in enumerate(self.gps_):
+            gp.save(directory / f"gp{k}.pt")
+        return directory
+
+    def _restore(self, meta: dict, directory: Path) -> "GPInverseDynamics":
+        self.offset_ = torch.as_tensor(meta["offset"], dtype=torch.float64)
+        self.scale_ = torch.as_tensor(meta["scale"], dtype=torch.float64)
+        self.gps_ = [ExactGP.load(directory / f"gp{k}.pt") for k in range(meta["gps"])]
+        self.fitted_ = True
+        return self
+
+    centre_targets = True       # False: the prior mean stays zero on the torques themselves
+
     def _fit(self, q, qd, qdd, tau):
-        self.offset_, self.scale_ = tau.mean(dim=0), tau.std(dim=0).clamp_min(1e-12)
+        self.offset_ = tau.mean(dim=0) if self.centre_targets else torch.zeros_like(tau[0])
+        self.scale_ = (tau - self.offset_).square().mean(dim=0).sqrt().clamp_min(1e-12)
         targets = (tau - self.offset_) / self.scale_
         designs = self._designs(q, qd, qdd)
         columns = [targets] if len(designs) == 1 else [targets[:, j] for j in range(self.num_joints)]
@@ -47,7 +95,8 @@ class GPInverseDynamics(InverseDynamicsEstimator):
 
     def _fit_one(self, x: torch.Tensor, y: torch.Tensor) -> ExactGP:
         rows = _even_subset(x.shape[0], self.train_samples)
-        gp = ExactGP(self._kernel(x[rows]), noise_std=self.noise_std).fit(
+        gp = ExactGP(self._kernel(x[rows]), noise_std=self.noise_std,
+                     min_noise_std=self.min_noise_std).fit(
             x[rows], y[rows], restarts=self.restarts, seed=self.seed, max_iter=self.max_iter)
         return gp if rows.numel() == x.shape[0] else gp.condition_on(x, y)
 
@@ -59,36 +108,72 @@ class GPInverseDynamics(InverseDynamicsEstimator):
 
 
 class GIPInverseDynamics(GPInverseDynamics):
-    """GIP estimator (3.11) from the joint types alone ("revolute" | "prismatic")."""
+    """GIP estimator (3.11) from the joint types alone ("revolute" | "prismatic").
 
-    def __init__(self, joint_types: Sequence[str], **options):
+    friction: add a linear kernel on [q̇, tanh(q̇ / σ_v)] (N, 2n) to GIP, so that each
+    joint can learn viscous and Coulomb friction (an option: (3.8) has neither).
+    """
+
+    def __init__(self, joint_types: Sequence[str], *, friction: bool = False, **options):
         self.joint_types = check_joint_types(joint_types)
+        self.friction = bool(friction)
         super().__init__(len(self.joint_types), **options)
 
+    def _options(self):
+        return {**super()._options(), "joint_types": list(self.joint_types), "friction": self.friction}
+
     def _designs(self, q, qd, qdd):
-        return [gip_features(q, qd, qdd, self.joint_types)]
+        features = gip_features(q, qd, qdd, self.joint_types)
+        return [torch.cat([features, friction_features(qd)], dim=1) if self.friction else features]
 
     def _fit(self, q, qd, qdd, tau):
         super()._fit(q, qd, qdd, tau)
-        self._mean = ProductMPKMean(self.gps_[0])
+        self._cache_mean()
+
+    def _restore(self, meta, directory):
+        super()._restore(meta, directory)
+        self._cache_mean()
+        return self
+
+    def _cache_mean(self) -> None:
+        self._mean = GIPMean(self.gps_[0])
         self._scale, self._offset = self.scale_.numpy(), self.offset_.numpy()
+        self._revolute = np.array([i for i, kind in enumerate(self.joint_types) if kind == "revolute"])
+        self._prismatic = np.array([i for i, kind in enumerate(self.joint_types) if kind == "prismatic"],
+                                   dtype=np.int64)
+        self._pairs = np.triu_indices(self.num_joints)
+
+    def _row_features(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """The design row of one sample (`gip_features`, then the friction features)."""
+        angles = q[self._revolute]
+        parts = [np.cos(angles), np.sin(angles), q[self._prismatic],
+                 qd[self._pairs[0]] * qd[self._pairs[1]], qdd]
+        if self.friction:
+            parts += [qd, np.tanh(qd / VELOCITY_SCALE)]
+        return np.concatenate(parts)
 
     def predict_torque(self, x, a) -> np.ndarray:
         """The torque (n,) at one sample, x = [q, q̇] (2n,), a = q̈ (n,), by the numpy
-        posterior mean (`ProductMPKMean`); equals `predict` on that row."""
+        posterior mean (`GIPMean`, no torch); equals `predict` on that row."""
         n = self.num_joints
         x, a = np.asarray(x, dtype=np.float64), np.asarray(a, dtype=np.float64)
-        if not getattr(self, "fitted_", False) or x.shape != (2 * n,) or a.shape != (n,):
+        if not getattr(self, "fitted_", False) or x.shape != (2 * n,) or a.shape != (n,) \
+                or not (np.isfinite(x).all() and np.isfinite(a).all()):
             return super().predict_torque(x, a)                  # raises the usual errors
-        features = gip_features(x[None, :n], x[None, n:], a[None], self.joint_types)[0]
-        return self._mean(features) * self._scale + self._offset
+        return self._mean(self._row_features(x[:n], x[n:], a)) * self._scale + self._offset
 
     def _kernel(self, design):
         n = self.num_joints
         width = n * (n + 1) // 2 + n
-        power = (design[:, -width:] ** 2).mean(dim=0).clamp_min(1e-12)
+        start = gip_feature_count(self.joint_types) - width
+        power = (design[:, start:start + width] ** 2).mean(dim=0).clamp_min(1e-12)
         increments = torch.cat([torch.ones(1, dtype=design.dtype), 1.0 / (width * power)])
-        return gip_kernel(self.joint_types, dynamics_increments=increments[None, :])
+        kernel = gip_kernel(self.joint_types, dynamics_increments=increments[None, :])
+        if not self.friction:
+            return kernel
+        columns = list(range(start + width, design.shape[1]))
+        power = (design[:, columns] ** 2).mean(dim=0).clamp_min(1e-12)
+        return kernel + Linear(len(columns), variances=0.1 / (len(columns) * power), active=columns)
 
 
 class RBFInverseDynamics(GPInverseDynamics):
@@ -103,14 +188,24 @@ class RBFInverseDynamics(GPInverseDynamics):
 
 
 class PPInverseDynamics(GPInverseDynamics):
-    """Parametric-prior estimator (3.6) on the nominal model's regressor Φ^d."""
+    """Parametric-prior estimator (3.6) on the nominal model's regressor Φ^d.
 
-    def __init__(self, regressor: RigidBodyRegressor, **options):
+    joint_terms: extend Φ^d with each joint's rotor inertia, viscous and Coulomb
+    friction (`with_joint_terms`), as the UR10 model of §3.4.2 has them.
+    """
+
+    centre_targets = False
+
+    def __init__(self, regressor: RigidBodyRegressor, *, joint_terms: bool = False, **options):
         self.regressor = regressor
+        self.joint_terms = bool(joint_terms)
         super().__init__(regressor.num_joints, **options)
 
+    def _options(self):
+        return {**super()._options(), "joint_terms": self.joint_terms}
+
     def _designs(self, q, qd, qdd):
-        phi = torch.as_tensor(self.regressor(q.numpy(), qd.numpy(), qdd.numpy()), dtype=q.dtype)
+        phi = regressor_matrix(self.regressor, q, qd, qdd, self.joint_terms)
         return [self._joint_design(q, qd, qdd, phi[:, j]) for j in range(self.num_joints)]
 
     def _joint_design(self, q, qd, qdd, phi_j):
@@ -134,10 +229,38 @@ class SPInverseDynamics(PPInverseDynamics):
         return _parametric_kernel(design[:, width:], active=columns) + rbf
 
 
+def load_gp_estimator(directory, regressor: RigidBodyRegressor | None = None) -> GPInverseDynamics:
+    """The GP estimator that `save` wrote to `directory`; PP and SP need the `regressor`
+    they were fitted with (its description is not saved)."""
+    directory = Path(directory)
+    meta = json.loads((directory / "estimator.json").read_text())
+    if meta.get("format") != SAVE_FORMAT or meta.get("type") not in ESTIMATOR_TYPES:
+        raise ValueError(f"{directory}: expected a saved GP estimator (format {SAVE_FORMAT}, one of "
+                         f"{sorted(ESTIMATOR_TYPES)}), got format {meta.get('format')!r}, "
+                         f"type {meta.get('type')!r}")
+    options = dict(meta["options"])
+    kind = ESTIMATOR_TYPES[meta["type"]]
+    if kind is GIPInverseDynamics:
+        estimator = kind(options.pop("joint_types"), **options)
+    elif issubclass(kind, PPInverseDynamics):
+        if regressor is None or regressor.num_joints != meta["num_joints"]:
+            raise ValueError(f"{directory}: a saved {meta['type']} needs regressor=... of "
+                             f"{meta['num_joints']} joints, got {regressor!r}")
+        estimator = kind(regressor, **options)
+    else:
+        estimator = kind(meta["num_joints"], **options)
+    return estimator._restore(meta, directory)
+
+
 def _parametric_kernel(phi: torch.Tensor, active) -> Linear:
     """φᵀ Σ_w φ' with Σ_w starting where every feature adds about 1/F to the prior variance."""
     power = (phi ** 2).mean(dim=0).clamp_min(1e-8)
     return Linear(phi.shape[1], variances=1.0 / (phi.shape[1] * power), active=active)
+
+
+SAVE_FORMAT = 1
+ESTIMATOR_TYPES = {kind.__name__: kind for kind in (GIPInverseDynamics, RBFInverseDynamics,
+                                                    PPInverseDynamics, SPInverseDynamics)}
 
 
 def _spread(x: torch.Tensor) -> torch.Tensor:
