@@ -5,11 +5,17 @@ kinematics perturbed by seed k (`ScaraConfig.kinematics_seed`), 2000 training an
 test samples of 200-sinusoid trajectories, torque noise σ = 0.01 N·m; FE, PP and SP use
 the nominal regressor; nMSE per joint for FE, PP, SP, GIP, RBF, NN. Data efficiency
 (Fig. 3.3): nominal SCARA, 4000 + 4000 samples, GMSE against the training size for NN,
-PP, RBF, GIP. UR10 (with friction): random reaching for training (the GPs on an evenly
-downsampled subset), reaching with another seed plus the 30 cm circle for the test;
-nMSE of K_eq i for PP, SP, GIP, RBF, NN (600 units). Loop: UR10 tracking RMSE of PD,
-GIP + PD, RBF + PD and the true-model InverseDynamicsController. Speed on one thread:
-GIP posterior mean for 6 joints, one NLML with its gradient, N = 4000.
+PP, RBF, GIP. UR10 (with friction): 20-sinusoid exploration about UR10_Q_REF for
+training (the GPs on an evenly downsampled subset), another seed's plus the 30 cm circle
+for the test — random reaching through position IK ("waypoints", the wrist turned at
+each point) visits several IK branches, so that 160 points leave the test configurations
+far from every training one (median distance 1.5 in [cos q, sin q]) and every
+data-driven estimator extrapolates; nMSE of K_eq i for PP and SP (Φ^d with rotor inertia and
+kinetic friction, §3.4.2), GIP with its friction option and as in (3.11) ("GIP_plain"),
+RBF, NN (600 units). Loop: UR10 tracking RMSE of PD, GIP + PD, RBF + PD and the
+true-model InverseDynamicsController, without friction (the headline; the true model is
+then exact) and with it ("loop_friction": every controller on the same plant).
+Speed on one thread: GIP posterior mean for 6 joints, one NLML with its gradient.
 """
 
 from __future__ import annotations
@@ -24,7 +30,8 @@ import torch
 from robogp.diagrams.bench import BenchOptions, BenchReport
 from robogp.diagrams.montecarlo import Run, run_monte_carlo
 from robogp.diagrams.datasets import generate_dataset
-from robogp.diagrams.inverse_dynamics_figures import plot_gmse_curve, plot_nmse_boxes
+from robogp.diagrams.inverse_dynamics_figures import (plot_gmse_curve, plot_joint_nmse_bars,
+                                                      plot_nmse_boxes)
 from robogp.diagrams.inverse_dynamics_loop import TrackingConfig, compare_tracking, motor_torque
 from robogp.diagrams.scara import ScaraConfig
 from robogp.diagrams.ur10 import UR10Config
@@ -38,7 +45,13 @@ from robogp.models.robots import SCARA_NOMINAL, scara_urdf_text, ur10_urdf_text
 
 @dataclass(frozen=True)
 class InverseDynamicsBenchConfig:
-    """Sizes in samples (SCARA every 10 ms, UR10 every 8 ms), durations in s."""
+    """Sizes in samples (SCARA every 10 ms, UR10 every 8 ms), durations in s.
+
+    The data sizes are the thesis' but for the UR10 test (reaching of `ur10_test_samples`
+    plus the circle, 7850 samples, instead of 22324 + 2988); what the thesis leaves to its
+    code (optimiser iterations, the subset for hyperparameters, NN epochs) is sized so
+    that the full run fits in about half an hour of one CPU.
+    """
 
     scara_samples: int = 2000
     scara_runs: int = 20
@@ -47,12 +60,17 @@ class InverseDynamicsBenchConfig:
     efficiency_test: int = 4000
     ur10_train_samples: int = 40000
     ur10_gp_samples: int = 4000
-    ur10_test_samples: int = 22324                  # reaching; the circle is added
+    ur10_test_samples: int = 4000                   # reaching; the circle is added
+    ur10_trajectory: str = "sinusoids"              # "sinusoids" about UR10_Q_REF | "waypoints"
+    ur10_position_std: float = 0.4                  # rad, of the sinusoids
     ur10_waypoint_period: float = 2.0               # s of trajectory per random point
+    ur10_wrist_range: float = 1.5                   # rad, joint 6 turns at each point
     ur10_test_circle: bool = True                   # append the 30 cm circle to the test
-    gp_max_iter: int = 200
-    gp_train_samples: int | None = 1000             # hyperparameters on this subset
-    nn_epochs: int = 300
+    gip_friction: bool = True                       # GIP's friction option on the UR10
+    gp_max_iter: int = 60                           # L-BFGS-B iterations
+    gp_train_samples: int | None = 300              # hyperparameters on this subset
+    nn_epochs: int = 60                             # SCARA: passes over the training set
+    nn_epochs_ur10: int = 6                         # UR10: over 40000 samples
     nn_hidden: int = 400
     nn_hidden_ur10: int = 600
     loop_seconds: float = 10.0
@@ -65,7 +83,8 @@ QUICK = InverseDynamicsBenchConfig(
     scara_samples=300, scara_runs=2, efficiency_sizes=(50, 100, 200), efficiency_test=300,
     ur10_train_samples=1000, ur10_gp_samples=250, ur10_test_samples=300, ur10_test_circle=False,
     gp_max_iter=25,
-    gp_train_samples=None, nn_epochs=20, nn_hidden=100, nn_hidden_ur10=100, loop_seconds=2.0,
+    gp_train_samples=None, nn_epochs=20, nn_epochs_ur10=20, nn_hidden=100, nn_hidden_ur10=100,
+    loop_seconds=2.0,
     loop_train_samples=750, timing_samples=1000)
 
 
@@ -126,8 +145,13 @@ def efficiency_run(seed: int, config: dict) -> dict:
 
 def _ur10_data(cfg: InverseDynamicsBenchConfig, samples: int, seed: int, circle: bool) -> Dataset:
     seconds = samples * UR10Config.log_period
-    config = UR10Config(trajectory="waypoints", friction=True, ki=[0.0] * 6,
-                        num_waypoints=max(1, int(seconds / cfg.ur10_waypoint_period)))
+    if cfg.ur10_trajectory == "waypoints":
+        config = UR10Config(trajectory="waypoints", friction=True, ki=[0.0] * 6,
+                            num_waypoints=max(1, int(seconds / cfg.ur10_waypoint_period)),
+                            wrist_range=cfg.ur10_wrist_range)
+    else:
+        config = UR10Config(trajectory="sinusoids", friction=True, ki=[0.0] * 6,
+                            position_std=cfg.ur10_position_std)
     data = generate_dataset("ur10", seconds, seed, config=config)
     if not circle:
         return data
@@ -147,10 +171,13 @@ def ur10_run(seed: int, config: dict) -> dict:
     step = max(1, cfg.ur10_train_samples // cfg.ur10_gp_samples)
     regressor = RigidBodyRegressor(ur10_urdf_text(markers=False))
     gp = dict(max_iter=cfg.gp_max_iter, train_samples=cfg.gp_train_samples, seed=seed)
-    estimators = {"PP": PPInverseDynamics(regressor, **gp), "SP": SPInverseDynamics(regressor, **gp),
-                  "GIP": GIPInverseDynamics(regressor.joint_types, **gp),
+    estimators = {"PP": PPInverseDynamics(regressor, joint_terms=True, **gp),
+                  "SP": SPInverseDynamics(regressor, joint_terms=True, **gp),
+                  "GIP": GIPInverseDynamics(regressor.joint_types, friction=cfg.gip_friction, **gp),
+                  "GIP_plain": GIPInverseDynamics(regressor.joint_types, **gp),
                   "RBF": RBFInverseDynamics(6, **gp),
-                  "NN": NNInverseDynamics(6, hidden=cfg.nn_hidden_ur10, epochs=cfg.nn_epochs, seed=seed)}
+                  "NN": NNInverseDynamics(6, hidden=cfg.nn_hidden_ur10, epochs=cfg.nn_epochs_ur10,
+                                          seed=seed)}
     y_train, y_test = motor_torque(train), motor_torque(test)
     result = {"nmse": {}, "train_s": {}, "gp_samples": len(range(0, train.num_samples, step)),
               "test_samples": test.num_samples}
@@ -163,19 +190,28 @@ def ur10_run(seed: int, config: dict) -> dict:
     return result
 
 
-def loop_run(seed: int, config: dict) -> dict:
-    """Tracking RMSE on the UR10 (no friction, so the true model is exactly known)."""
+def loop_run(seed: int, config: dict, friction: bool = False) -> dict:
+    """Tracking RMSE on the UR10: the models learn K_eq i under PD on sinusoids of one
+    seed, then track those of another. Without friction the true-model inverse dynamics
+    is exact; with it, every controller (true-model inverse dynamics included) drives
+    the same plant with friction and GIP uses its friction option."""
     cfg = InverseDynamicsBenchConfig(**config)
     data = generate_dataset("ur10", cfg.loop_train_samples * UR10Config.log_period, 300 + seed,
-                            config=UR10Config(ki=[0.0] * 6))
+                            config=UR10Config(ki=[0.0] * 6, friction=friction))
     step = max(1, cfg.loop_train_samples // 1000)
     rows = slice(0, None, step)
-    gp = dict(max_iter=cfg.gp_max_iter, seed=seed)
-    models = {"gip": GIPInverseDynamics(["revolute"] * 6, **gp), "rbf": RBFInverseDynamics(6, **gp)}
+    gp = dict(max_iter=cfg.gp_max_iter, train_samples=cfg.gp_train_samples, seed=seed)
+    models = {"gip": GIPInverseDynamics(["revolute"] * 6, friction=friction and cfg.gip_friction, **gp),
+              "rbf": RBFInverseDynamics(6, **gp)}
     for model in models.values():
         model.fit(*_xyz(data, rows), motor_torque(data)[rows])
-    return compare_tracking(models, TrackingConfig(duration=cfg.loop_seconds, friction=False,
+    return compare_tracking(models, TrackingConfig(duration=cfg.loop_seconds, friction=friction,
                                                    seed=400 + seed))
+
+
+def loop_friction_run(seed: int, config: dict) -> dict:
+    """`loop_run` on the UR10 with friction."""
+    return loop_run(seed, config, friction=True)
 
 
 def speed(cfg: InverseDynamicsBenchConfig, repeats: int = 200) -> dict:
@@ -218,11 +254,12 @@ def planned_runs(cfg: InverseDynamicsBenchConfig, runs: int | None) -> list[Run]
     scara = [Run(f"scara_seed{k:03d}", {"kind": "scara", "seed": k, "config": config})
              for k in range(runs or cfg.scara_runs)]
     single = [Run(f"{kind}_seed000", {"kind": kind, "seed": 0, "config": config})
-              for kind in ("efficiency", "ur10", "loop")]
+              for kind in ("efficiency", "ur10", "loop", "loop_friction")]
     return scara[:1] + single + scara[1:]
 
 
-RUNNERS = {"scara": scara_run, "efficiency": efficiency_run, "ur10": ur10_run, "loop": loop_run}
+RUNNERS = {"scara": scara_run, "efficiency": efficiency_run, "ur10": ur10_run, "loop": loop_run,
+           "loop_friction": loop_friction_run}
 
 
 def _run(kind: str, seed: int, config: dict) -> dict:
@@ -242,6 +279,8 @@ def run(options: BenchOptions) -> BenchReport:
     if metrics.get("efficiency"):
         figures.append(plot_gmse_curve(metrics["efficiency"]["sizes"], metrics["efficiency"]["gmse"],
                                        out / "inverse_dynamics_gmse.png"))
+    if metrics.get("ur10"):
+        figures.append(plot_joint_nmse_bars(metrics["ur10"]["nmse"], out / "inverse_dynamics_ur10_nmse.png"))
     return BenchReport(headline=headline(metrics, cfg), metrics=metrics, config=asdict(cfg),
                        figures=[str(path) for path in figures])
 
@@ -283,7 +322,10 @@ def headline(metrics: dict, cfg: InverseDynamicsBenchConfig) -> dict:
     loop = metrics.get("loop", {})
     for name in ("pd", "gip_pd", "rbf_pd", "true_id"):
         head[f"loop_rmse_{name}"] = loop.get(name, {}).get("rmse_rad", nan)
+        head[f"loop_friction_rmse_{name}"] = metrics.get("loop_friction", {}).get(name, {}).get("rmse_rad", nan)
     head["loop_realtime_factor"] = loop.get("gip_pd", {}).get("realtime_factor", nan)
+    head["loop_pd_over_gip_pd"] = head["loop_rmse_pd"] / head["loop_rmse_gip_pd"]
+    head["loop_gip_pd_over_true_id"] = head["loop_rmse_gip_pd"] / head["loop_rmse_true_id"]
     efficiency = metrics.get("efficiency", {}).get("gmse", {})
     for name, values in efficiency.items():
         head[f"efficiency_{name.lower()}_gmse_n{metrics['efficiency']['sizes'][-1]}"] = values[-1]

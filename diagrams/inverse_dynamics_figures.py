@@ -1,5 +1,5 @@
-"""Figures of the inverse-dynamics bench: the nMSE box plot of Fig. 3.2 and the GMSE
-curve of Fig. 3.3."""
+"""Figures of the inverse-dynamics bench: the nMSE box plot of Fig. 3.2, the GMSE
+curve of Fig. 3.3 and the UR10 nMSE bars of Fig. 3.4."""
 
 from __future__ import annotations
 
@@ -41,6 +41,26 @@ def plot_gmse_curve(sizes: list[int], gmse: dict[str, list[float]], path: Path) 
     axis.set_ylabel("GMSE [N²·m²]")
     axis.grid(alpha=0.3, which="both")
     axis.legend()
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    return path
+
+
+def plot_joint_nmse_bars(nmse: dict[str, list[float]], path: Path) -> Path:
+    """nmse[estimator] = one value a joint, grouped bars per joint, log scale (Fig. 3.4)."""
+    names = list(nmse)
+    joints = len(nmse[names[0]]) if names else 0
+    width = 0.8 / max(len(names), 1)
+    figure, axis = plt.subplots(figsize=(1.2 * max(joints, 1) + 2.0, 3.6))
+    for k, name in enumerate(names):
+        axis.bar([j + (k - (len(names) - 1) / 2) * width for j in range(joints)], nmse[name],
+                 width=width, label=name)
+    axis.set_xticks(range(joints), [f"joint {j + 1}" for j in range(joints)])
+    axis.set_yscale("log")
+    axis.set_ylabel("nMSE")
+    axis.grid(alpha=0.3, axis="y")
+    axis.legend(fontsize=8)
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
