@@ -6,7 +6,8 @@ the chain identified again through the ideal camera's noise model. UR10 (§2.6.2
 D_tr (2103 samples) and D_test (2121) through the same 25 random way-points in another
 order, marker poses measured by the rendered camera (`--quick`: the DH model plus the
 ideal camera's noise); the structure from growing prefixes of D_tr; the FK GP on 100
-random samples of D_tr tested on D_test against the true poses (Table 2.1); the
+random samples of D_tr tested on D_test against the true poses (Table 2.1), and again on
+the same samples measured by the ideal camera (DH model plus Gaussian noise); the
 controller (2.24) from all of D_tr to 5 random poses of D_test, reached poses measured
 by the camera, then again with those added to the data (Table 2.2). Camera: MarkerCamera
 speed and pose errors on random rendered views.
@@ -225,6 +226,11 @@ def fk_and_control(config, structure, q, poses, q_test, camera: UR10Camera) -> d
     fk_train_s = time.perf_counter() - start
     truth = ur10_poses(q_test)[:, last]
     fk_rmse = np.sqrt(np.mean(pose_differences(fk.predict(q_test), truth) ** 2, axis=0))
+    ideal = add_camera_noise(ur10_poses(q[train])[:, last:last + 1], config.position_noise, config.rotation_noise,
+                             np.random.default_rng([config.seed, 30]))[:, 0]
+    fk_ideal = GPForwardKinematics(structure, seed=config.seed).fit(q[train], ideal)
+    fk_ideal_rmse = np.sqrt(np.mean(pose_differences(fk_ideal.predict(q_test), truth) ** 2, axis=0))
+    train_errors = np.linalg.norm(poses[train, last, :3, 3] - ur10_poses(q[train])[:, last, :3, 3], axis=1)
     fk_all = fk.condition_on(q[seen], poses[seen, last])
     q_targets = q_test[rng.choice(len(q_test), config.targets, replace=False)]
     first = control_errors(fk_all, q_targets, q[0], camera, last)
@@ -234,7 +240,9 @@ def fk_and_control(config, structure, q, poses, q_test, camera: UR10Camera) -> d
     fk_more = fk_all.condition_on(np.vstack([q[seen], reached[added]]),
                                   np.concatenate([poses[seen, last], measured[added]]))
     second = control_errors(fk_more, q_targets, q[0], camera, last)
-    return {"fk_rmse": fk_rmse.tolist(), "fk_train_s": fk_train_s, "ctrl_rmse": first["rmse"],
+    return {"fk_rmse": fk_rmse.tolist(), "fk_train_s": fk_train_s, "fk_ideal_camera_rmse": fk_ideal_rmse.tolist(),
+            "fk_train_position_error_quantiles_m": dict(zip(("50", "90", "99", "100"), np.quantile(
+                train_errors, [0.5, 0.9, 0.99, 1.0]).tolist())), "ctrl_rmse": first["rmse"],
             "ctrl_true_rmse": first["true_rmse"], "ctrl2_rmse": second["rmse"],
             "ctrl2_true_rmse": second["true_rmse"], "reached_poses_added": int(added.sum()),
             "ctrl_runs": [_summary(r) for r in first["runs"]], "ctrl2_runs": [_summary(r) for r in second["runs"]]}
@@ -359,6 +367,7 @@ def run(options: BenchOptions) -> BenchReport:
         **{f"camera_median_{kind}_{size.split('x')[0]}": camera[size][f"median_{name}"] for size in camera
            for kind, name in (("pos_err_m", "position_error_m"), ("rot_err_deg", "rotation_error_deg"))},
         **{f"fk_rmse_{k}": v for k, v in zip(POSE_KEYS, fk)},
+        **{f"fk_ideal_camera_rmse_{k}": v for k, v in zip(POSE_KEYS, ur10.get("fk_ideal_camera_rmse", nan6))},
         **{f"ctrl_rmse_{k}": v for k, v in zip(POSE_KEYS, ctrl)},
         **{f"ctrl2_rmse_{k}": v for k, v in zip(POSE_KEYS, ctrl2)},
         "runs_failed": len(results) - len(finished), "workers": options.workers,
