@@ -281,7 +281,8 @@ def run(options: BenchOptions) -> BenchReport:
                                        out / "inverse_dynamics_gmse.png"))
     if metrics.get("ur10"):
         figures.append(plot_joint_nmse_bars(metrics["ur10"]["nmse"], out / "inverse_dynamics_ur10_nmse.png"))
-    return BenchReport(headline=headline(metrics, cfg), metrics=metrics, config=asdict(cfg),
+    head = {**headline(metrics, cfg), "workers": options.workers}
+    return BenchReport(headline=head, metrics=metrics, config=asdict(cfg),
                        figures=[str(path) for path in figures])
 
 
@@ -304,7 +305,7 @@ def summarise(runs: list[Run], results: dict) -> dict:
 def headline(metrics: dict, cfg: InverseDynamicsBenchConfig) -> dict:
     nan = float("nan")
     scara = metrics["scara"]["nmse"]
-    head: dict = {"scara_runs": len(scara.get("GIP", []))}
+    head: dict = {"scara_runs": len(scara.get("GIP", [])), "scara_runs_planned": cfg.scara_runs}
     for name in ("gip", "rbf", "nn", "pp", "sp", "fe"):
         values = np.asarray(scara.get(name.upper(), []))
         for j in range(4):
@@ -329,6 +330,13 @@ def headline(metrics: dict, cfg: InverseDynamicsBenchConfig) -> dict:
     efficiency = metrics.get("efficiency", {}).get("gmse", {})
     for name, values in efficiency.items():
         head[f"efficiency_{name.lower()}_gmse_n{metrics['efficiency']['sizes'][-1]}"] = values[-1]
+    if efficiency:
+        gip, pp = np.asarray(efficiency["GIP"]), np.asarray(efficiency["PP"])
+        below = (gip < np.asarray(efficiency["RBF"])) & (gip < np.asarray(efficiency["NN"]))
+        head["efficiency_gip_below_rbf_nn_sizes"] = int(below.sum())
+        head["efficiency_sizes"] = len(gip)
+        head["efficiency_gip_over_pp_max"] = float((gip / pp).max())
+        head["efficiency_gip_over_pp_largest"] = float(gip[-1] / pp[-1])
     head["gip_predict_us_median"] = metrics["speed"]["predict_us_median"]
     head[f"gip_nlml_grad_s_n{metrics['speed']['samples']}"] = metrics["speed"]["nlml_grad_s_median"]
     head["runs_failed"] = len(metrics["failed"])
