@@ -1,0 +1,350 @@
+"""``robogp bench collision``: current models and collision detection on the UR10 (§4.6).
+
+Data (UR10 with drives, stick/slip friction and PID; 8 ms samples; current noise
+σ = `current_noise_std`): training by reaching `train_points` random hemisphere points
+with rests, the GP posteriors on `posterior_samples` evenly spaced samples, hyperparameters
+by marginal likelihood on `train_samples` of them; σ_v by cross-validation (FC fitted on
+the first 80 % of the posterior samples, RMSE on the last 20 %). Test: `test_points`
+other points plus the 30 cm circle at 30 mm/s. RMSE split quasi-static (|q̇_j| < σ_v) and
+dynamic (Fig. 4.2). σ_CD = the largest test error of each joint (§4.6.2), for PP, SP,
+FC and the momentum observer (MO); FC also with the input-dependent threshold.
+Detection: scenario 1, the circle then a rest, 3 pushes on joint 1 while moving and 2 at
+rest; scenario 2, reaching with rests and `random_pushes` pushes on random links.
+The FC CollisionMonitor block runs on the recorded scenario signals (replay) and must
+agree with the batch predictions; monitor cost by timing its model on one thread.
+The simulated datasets are written to ``OUT/collision_data/`` (npz).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from robogp.diagrams.bench import BenchOptions, BenchReport
+from robogp.diagrams.collision_figures import plot_detection_ratio, plot_monitoring, plot_rmse_bars
+from robogp.diagrams.collision_scenario import (circle_then_rest, joint1_pushes,
+                                                push_joint_torques, random_link_pushes,
+                                                reaching_with_rests, replay_monitor,
+                                                scenario_config, simulate_with_pushes)
+from robogp.models.collision import (ESTIMATORS, CurrentMonitor, MomentumObserver, MonitorSignals,
+                                     StepPredictor, collision_flags, detection_summary,
+                                     fixed_thresholds, split_rmse, variance_thresholds)
+from robogp.models.collision.estimators import even_subset
+from robogp.models.datasets import Dataset, write_dataset
+from robogp.models.drives import UR10_DRIVE
+from robogp.models.dynamics import RigidBodyRegressor
+from robogp.models.robots import ur10_urdf_text
+from robogp.systems.collision_monitor import CollisionMonitor
+
+SIGNALS = ("time", "q", "qd", "qdd", "tau", "motor_current", "commanded_current",
+           "position_error", "velocity_error", "friction_torque")
+
+
+PROTOCOL_NOTE = (
+    "Sized for a shared 2-core machine (the full run must finish in about 20 min): "
+    "training by 22 reaching points (about 20000 samples; the thesis 200 points, 80000 "
+    "samples), GP posteriors on 2000 samples (thesis 5000), hyperparameters on 300 of "
+    "them; test 8 points plus the circle (about 16000 samples; thesis 50 points plus the "
+    "circle, 22000). Speeds are thread CPU time (wall time, which counts the other jobs "
+    "on the machine, is reported beside).")
+
+
+@dataclass(frozen=True)
+class CollisionBenchConfig:
+    """Sizes in samples or points, times in s, forces in N, currents in A (PROTOCOL_NOTE)."""
+
+    train_points: int = 22
+    test_points: int = 8
+    rest_range: tuple[float, float] = (0.3, 2.0)
+    max_joint_speed: float = 1.5                    # rad/s
+    posterior_samples: int = 2000
+    train_samples: int = 300
+    max_iter: int = 30
+    sigma_v_candidates: tuple[float, ...] = (3e-3, 1e-2, 3e-2)   # rad/s
+    cv_train_samples: int = 200
+    cv_max_iter: int = 15
+    current_noise_std: float = 0.02
+    circle_revolutions: float = 1.0
+    circle_rest_s: float = 20.0
+    joint1_moving_starts: tuple[float, ...] = (10.0, 28.0, 46.0)
+    joint1_rest_starts: tuple[float, ...] = (68.0, 76.0)
+    random_points: int = 10
+    random_pushes: int = 11
+    random_push_spacing: float = 7.0
+    force_range: tuple[float, float] = (40.0, 80.0)
+    duration_range: tuple[float, float] = (0.5, 1.0)
+    settle_s: float = 2.0
+    observer_gain: float = 25.0                     # 1/s
+    timing_samples: int = 2000
+    seed: int = 0
+
+
+QUICK = CollisionBenchConfig(
+    train_points=5, test_points=2, posterior_samples=500, train_samples=120, max_iter=12,
+    sigma_v_candidates=(1e-2, 3e-2), cv_train_samples=80, cv_max_iter=6, circle_revolutions=0.2,
+    circle_rest_s=8.0, joint1_moving_starts=(2.0, 6.0, 10.0), joint1_rest_starts=(15.0, 18.0),
+    random_points=3, random_pushes=3, random_push_spacing=5.0, timing_samples=200)
+
+
+def _join(parts: list[Dataset]) -> Dataset:
+    offset, pieces = 0.0, []
+    for part in parts:
+        pieces.append(replace(part, time=part.time + offset))
+        offset = pieces[-1].time[-1] + np.median(np.diff(part.time))
+    joined = {name: np.concatenate([getattr(p, name) for p in pieces]) for name in SIGNALS}
+    return Dataset(**joined, metadata={"parts": [p.metadata for p in parts]})
+
+
+def make_data(cfg: CollisionBenchConfig) -> dict:
+    """The training and test sets and both scenarios, with their simulation wall times."""
+    config = scenario_config(cfg.seed)
+    noise = cfg.current_noise_std
+
+    def reach(points, seed):
+        return reaching_with_rests(points, seed, rest_range=cfg.rest_range,
+                                   max_joint_speed=cfg.max_joint_speed)
+
+    train_traj = reach(cfg.train_points, 100 + cfg.seed)
+    train, _ = simulate_with_pushes(train_traj, [], train_traj.duration, config=config,
+                                    current_noise_std=noise, seed=100 + cfg.seed)
+    test_traj = reach(cfg.test_points, 200 + cfg.seed)
+    circle = circle_then_rest(config, cfg.circle_revolutions)
+    test_parts = [simulate_with_pushes(test_traj, [], test_traj.duration, config=config,
+                                       current_noise_std=noise, seed=200 + cfg.seed)[0],
+                  simulate_with_pushes(circle, [], circle.duration + 2.0, config=config,
+                                       current_noise_std=noise, seed=201 + cfg.seed)[0]]
+    starts = cfg.joint1_moving_starts + cfg.joint1_rest_starts
+    pushes1 = joint1_pushes(circle, starts, 300 + cfg.seed, cfg.force_range, cfg.duration_range)
+    cpu = {"joint1": time.process_time()}
+    scene1, wall1 = simulate_with_pushes(circle, pushes1, circle.duration + cfg.circle_rest_s,
+                                         config=config, current_noise_std=noise, seed=300 + cfg.seed)
+    cpu["joint1"] = time.process_time() - cpu["joint1"]
+    random_traj = reach(cfg.random_points, 400 + cfg.seed)
+    starts2 = 5.0 + cfg.random_push_spacing * np.arange(cfg.random_pushes)
+    starts2 = starts2 + np.random.default_rng(400 + cfg.seed).uniform(0, 2.0, starts2.size)
+    pushes2 = random_link_pushes(random_traj, starts2, 400 + cfg.seed, cfg.force_range,
+                                 cfg.duration_range)
+    length2 = max(random_traj.duration, starts2[-1] + 5.0)
+    cpu["random_links"] = time.process_time()
+    scene2, wall2 = simulate_with_pushes(random_traj, pushes2, length2, config=config,
+                                         current_noise_std=noise, seed=400 + cfg.seed)
+    cpu["random_links"] = time.process_time() - cpu["random_links"]
+    return {"train": train, "test_parts": test_parts, "test": _join(test_parts),
+            "scenarios": {"joint1": (scene1, pushes1, wall1), "random_links": (scene2, pushes2, wall2)},
+            "cpu_s": cpu,
+            "push_torques": {"joint1": push_joint_torques(circle, pushes1),
+                             "random_links": push_joint_torques(random_traj, pushes2)}}
+
+
+def save_datasets(data: dict, folder: Path) -> None:
+    """Writes the simulated datasets (npz, see `robogp.models.datasets`) for analysis."""
+    folder.mkdir(parents=True, exist_ok=True)
+    write_dataset(folder / "train.npz", data["train"])
+    for k, part in enumerate(data["test_parts"]):
+        write_dataset(folder / f"test_part{k}.npz", part)
+    for key, (scene, _, _) in data["scenarios"].items():
+        write_dataset(folder / f"scenario_{key}.npz", scene)
+
+
+def select_sigma_v(cfg, regressor, signals: MonitorSignals, current, phi) -> tuple[float, dict]:
+    """σ_v of the lowest validation MSE (summed over joints) of FC: trained on the first
+    80 % of the samples, validated on the last 20 %."""
+    cut = int(0.8 * signals.num_samples)
+    fit_rows, val_rows = np.arange(cut), np.arange(cut, signals.num_samples)
+    scores = {}
+    for sigma_v in cfg.sigma_v_candidates:
+        model = ESTIMATORS["FC"](regressor, sigma_v=sigma_v, max_iter=cfg.cv_max_iter,
+                                 train_samples=cfg.cv_train_samples, seed=cfg.seed)
+        model.fit(signals.rows(fit_rows), current[fit_rows], phi=phi[fit_rows])
+        estimate = model.predict(signals.rows(val_rows), phi=phi[val_rows], return_var=False)
+        scores[sigma_v] = float(((estimate - current[val_rows]) ** 2).mean(axis=0).sum())
+    return min(scores, key=scores.get), scores
+
+
+def _observer_residuals(data_parts: list[Dataset], gain: float) -> np.ndarray:
+    observer = MomentumObserver(ur10_urdf_text(markers=False), UR10_DRIVE, gain=gain,
+                                period=float(np.median(np.diff(data_parts[0].time))))
+    return np.concatenate([observer.run(d.q, d.qd, d.motor_current) for d in data_parts])
+
+
+def _windows(pushes) -> list[tuple[float, float]]:
+    return [(p.start, p.end) for p in pushes]
+
+
+def run(options: BenchOptions) -> BenchReport:
+    cfg = QUICK if options.quick else CollisionBenchConfig()
+    torch.set_num_threads(1)
+    start = time.perf_counter()
+    data = make_data(cfg)
+    simulate_s = time.perf_counter() - start
+    save_datasets(data, Path(options.out) / "collision_data")
+    return evaluate(cfg, data, Path(options.out), {"simulate_s": simulate_s})
+
+
+def evaluate(cfg: CollisionBenchConfig, data: dict, out: Path, clock: dict) -> BenchReport:
+    """Everything after the simulations: models, RMSE, thresholds, detection, figures."""
+    regressor = RigidBodyRegressor(ur10_urdf_text(markers=False))
+
+    train = data["train"]
+    rows = even_subset(train.num_samples, cfg.posterior_samples)
+    signals = MonitorSignals.from_dataset(train).rows(rows)
+    current = train.motor_current[rows]
+    start = time.perf_counter()
+    phi = regressor(signals.q, signals.qd, signals.qdd)
+    sigma_v, cv_scores = select_sigma_v(cfg, regressor, signals, current, phi)
+    clock["sigma_v_cv_s"] = time.perf_counter() - start
+    models, train_s = {}, {}
+    for name, kind in ESTIMATORS.items():
+        extra = {"sigma_v": sigma_v} if name == "FC" else {}
+        t0 = time.perf_counter()
+        models[name] = kind(regressor, max_iter=cfg.max_iter, train_samples=cfg.train_samples,
+                            seed=cfg.seed, **extra).fit(signals, current, phi=phi)
+        train_s[name] = time.perf_counter() - t0
+
+    # ---------------------------------------------------------------- test set
+    test = data["test"]
+    test_signals = MonitorSignals.from_dataset(test)
+    t0 = time.perf_counter()
+    test_phi = regressor(test_signals.q, test_signals.qd, test_signals.qdd)
+    fc_step = StepPredictor(models["FC"], with_variance=True)
+    estimates = {name: m.predict(test_signals, phi=test_phi, return_var=False) for name, m in models.items()}
+    fc_var = fc_step.variance(test_signals, phi=test_phi)
+    clock["test_predict_s"] = time.perf_counter() - t0
+    rmse = {name: {k: np.asarray(v).tolist() for k, v in
+                   split_rmse(test.motor_current, est, test.qd, sigma_v).items()}
+            for name, est in estimates.items()}
+    thresholds = {name: fixed_thresholds(test.motor_current, est) for name, est in estimates.items()}
+    fc_noise = models["FC"].noise_std_
+    variance_rule = variance_thresholds(test.motor_current, estimates["FC"], fc_var, fc_noise)
+    observer_test = _observer_residuals(data["test_parts"], cfg.observer_gain)
+    thresholds["MO"] = fixed_thresholds(observer_test, np.zeros_like(observer_test))
+
+    # --------------------------------------------------------------- scenarios
+    detection, figures, replay = {}, [], {}
+    for key, (scene, pushes, wall) in data["scenarios"].items():
+        scene_signals = MonitorSignals.from_dataset(scene)
+        scene_phi = regressor(scene_signals.q, scene_signals.qd, scene_signals.qdd)
+        scene_est = {name: m.predict(scene_signals, phi=scene_phi, return_var=False)
+                     for name, m in models.items()}
+        residual = {name: scene.motor_current - est for name, est in scene_est.items()}
+        residual["MO"] = _observer_residuals([scene], cfg.observer_gain)
+        bounds = {name: thresholds[name].values for name in residual}
+        bounds["FC_variance"] = variance_rule.at(fc_step.variance(scene_signals, phi=scene_phi))
+        residual["FC_variance"] = residual["FC"]
+        windows = _windows(pushes)
+        detection[key] = {"pushes": [asdict(p) for p in pushes], "simulate_wall_s": wall,
+                          "push_peak_joint_torque_Nm": data["push_torques"][key].tolist(),
+                          "seconds": float(scene.time[-1] + 0.008)}
+        ratios = {}
+        for name, signal in residual.items():
+            flags = collision_flags(signal, bounds[name]).any(axis=1)
+            detection[key][name] = detection_summary(scene.time, flags, windows, cfg.settle_s)
+            ratios[name] = (np.abs(signal) / bounds[name]).max(axis=1)
+        block = CollisionMonitor(CurrentMonitor(StepPredictor(models["FC"]), thresholds["FC"]), period=0.008)
+        cpu = time.process_time()
+        outputs, replay_wall = replay_monitor(block, scene)
+        replay_cpu = time.process_time() - cpu
+        replay[key] = {"wall_s": replay_wall, "steps": scene.num_samples,
+                       "max_abs_estimate_diff_A": float(np.abs(outputs["estimated_current"] - scene_est["FC"]).max()),
+                       "flags_equal": bool(np.array_equal(outputs["collision"][:, 0] > 0.5,
+                                                          collision_flags(residual["FC"], bounds["FC"]).any(axis=1))),
+                       "all_valid": bool((outputs["valid"] > 0.5).all())}
+        detection[key]["realtime_factor_wall"] = detection[key]["seconds"] / (wall + replay_wall)
+        detection[key]["realtime_factor"] = detection[key]["seconds"] / (
+            data["cpu_s"][key] + replay_cpu)
+        figures.append(plot_detection_ratio(scene.time, ratios, windows, out / f"collision_{key}_ratio.png"))
+        if key == "joint1":
+            figures.append(plot_monitoring(
+                scene.time, scene.motor_current, {"SP": scene_est["SP"], "FC": scene_est["FC"]},
+                {"SP": residual["SP"], "FC": residual["FC"], "FC_variance": residual["FC"]},
+                {"SP": bounds["SP"][0], "FC": bounds["FC"][0], "FC_variance": bounds["FC_variance"][:, 0]},
+                windows, out / "collision_joint1_fig4_3.png"))
+    figures.insert(0, plot_rmse_bars(rmse, out / "collision_rmse_fig4_2.png"))
+    speed = monitor_speed(models["FC"], thresholds["FC"], variance_rule, data["scenarios"]["joint1"][0],
+                          cfg.timing_samples)
+    metrics = {"protocol_note": PROTOCOL_NOTE, "sigma_v": sigma_v, "sigma_v_cv_mse": {str(k): v for k, v in cv_scores.items()},
+               "rmse": rmse, "sigma_cd": {name: t.values.tolist() for name, t in thresholds.items()},
+               "variance_kappa": variance_rule.values.tolist(), "noise_std": {
+                   name: m.noise_std_.tolist() for name, m in models.items()},
+               "detection": detection, "replay": replay, "speed": speed, "train_s": train_s,
+               "clock": clock, "samples": {"train": train.num_samples, "posterior": int(rows.size),
+                                           "test": test.num_samples}}
+    return BenchReport(headline=headline(metrics), metrics=metrics, config=asdict(cfg),
+                       figures=[str(path) for path in figures])
+
+
+def monitor_speed(model, fixed, variance_rule, scene: Dataset, count: int) -> dict:
+    """Median µs of one monitor step (fixed and variance thresholds) on scenario samples:
+    the thread's CPU time (the machine is shared, so wall time also counts other jobs)
+    and the wall time."""
+    signals = MonitorSignals.from_dataset(scene)
+    rows = even_subset(scene.num_samples, count)
+    timings = {}
+    for mode, rule, with_variance in (("fixed", fixed, False), ("variance", variance_rule, True)):
+        monitor = CurrentMonitor(StepPredictor(model, with_variance=with_variance), rule)
+        samples = rows if mode == "fixed" else rows[: max(1, count // 10)]
+        cpu, wall = [], []
+        for k in samples:
+            sample, current = signals.rows([k]), scene.motor_current[k]
+            t0, c0 = time.perf_counter(), time.thread_time()
+            monitor(sample, current)
+            cpu.append(time.thread_time() - c0)
+            wall.append(time.perf_counter() - t0)
+        timings[f"{mode}_us_median"] = 1e6 * float(np.median(cpu))
+        timings[f"{mode}_wall_us_median"] = 1e6 * float(np.median(wall))
+    timings["posterior_samples"] = int(model.gps_[0].X_.shape[0])
+    return timings
+
+
+def headline(metrics: dict) -> dict:
+    rmse = metrics["rmse"]
+    fc_qs, pp_qs, sp_qs = (np.asarray(rmse[k]["quasi_static"]) for k in ("FC", "PP", "SP"))
+    moving = np.asarray(rmse["FC"]["dynamic_samples"]) > 0
+    dyn_ratio = np.asarray(rmse["FC"]["dynamic"])[moving] / np.asarray(rmse["PP"]["dynamic"])[moving]
+    detection = metrics["detection"]
+    total = sum(len(d["pushes"]) for d in detection.values())
+
+    def count(name, field):
+        if field == "detected":
+            return int(sum(sum(d[name]["detected"]) for d in detection.values()))
+        return int(sum(d[name][field] for d in detection.values()))
+
+    delays = [x for d in detection.values() for x in d["FC"]["delay_s"] if np.isfinite(x)]
+    sigma = metrics["sigma_cd"]
+    head = {
+        "joints": len(fc_qs),
+        "fc_qs_rmse_best_joints": int(((fc_qs < pp_qs) & (fc_qs < sp_qs)).sum()),
+        "fc_dyn_rmse_over_pp_max": float(dyn_ratio.max()) if dyn_ratio.size else float("nan"),
+        "pushes_total": total,
+        **{f"pushes_detected_{name}": count(name, "detected") for name in ("FC", "SP", "PP", "MO")},
+        "pushes_detected_FC_variance": count("FC_variance", "detected"),
+        "false_positives_FC": count("FC", "false_positives"),
+        "false_positives_SP": count("SP", "false_positives"),
+        "false_positives_PP": count("PP", "false_positives"),
+        "false_positives_MO": count("MO", "false_positives"),
+        "false_positives_FC_variance": count("FC_variance", "false_positives"),
+        "collision_free_s": float(sum(d["FC"]["collision_free_s"] for d in detection.values())),
+        "sigma_cd_FC_max": float(max(sigma["FC"])),
+        "sigma_cd_SP_max": float(max(sigma["SP"])),
+        "sigma_cd_PP_max": float(max(sigma["PP"])),
+        "sigma_cd_MO_max": float(max(sigma["MO"])),
+        "sigma_cd_FC_j1": float(sigma["FC"][0]),
+        "sigma_cd_SP_j1": float(sigma["SP"][0]),
+        "delay_ms_median_FC": 1e3 * float(np.median(delays)) if delays else float("nan"),
+        "monitor_us_median": metrics["speed"]["fixed_us_median"],
+        "monitor_variance_us_median": metrics["speed"]["variance_us_median"],
+        "scenario_realtime_factor": float(min(d["realtime_factor"] for d in detection.values())),
+        "scenario_realtime_factor_wall": float(min(d["realtime_factor_wall"] for d in detection.values())),
+        "monitor_wall_us_median": metrics["speed"]["fixed_wall_us_median"],
+        "sigma_v": metrics["sigma_v"],
+    }
+    for name in ("PP", "SP", "FC"):
+        for j, value in enumerate(rmse[name]["quasi_static"]):
+            head[f"qs_rmse_{name}_j{j + 1}"] = value
+        for j, value in enumerate(rmse[name]["dynamic"]):
+            head[f"dyn_rmse_{name}_j{j + 1}"] = value
+    return head

@@ -1,0 +1,270 @@
+"""The collision scenarios of thesis §4.6 on the simulated UR10 (drives, friction, PID).
+
+- Collision-free data: reaching random points of a hemisphere with a rest of random
+  length at each (`reaching_with_rests`), and the 30 cm circle at 30 mm/s followed by a
+  rest (`circle_then_rest`).
+- Pushes: `Push` is a human-like force on one link, 0.5–1 s long with 50 ms rise and
+  fall, fed to the plant's applied-spatial-force input as an
+  `ExternallyAppliedSpatialForce` at known times (`simulate_with_pushes`); between
+  pushes the simulator runs freely, during one the force is updated every log period.
+- `joint1_pushes`: pushes on the forearm (at link_3's centre of mass), horizontal and
+  tangent to the base axis, so they load joint 1 above all (the arm's plane is offset
+  from the base axis, so joint 2 sees about a tenth); `random_link_pushes`: on random
+  links at their centres of mass, the tangent direction tilted by a random angle.
+
+The measured current is the drive's current plus Gaussian measurement noise (the loop
+itself runs on the noiseless one). `replay_monitor` runs a CollisionMonitor on recorded
+signals, the analysis path of the design: the same block, fed by a trajectory source.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
+from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import Demultiplexer, LogVectorOutput, TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
+
+from robogp.diagrams.robot_diagram import add_model_file
+from robogp.diagrams.simulation import _dataset, _set_initial_state
+from robogp.diagrams.ur10 import UR10_TOOL_FRAME, UR10Config, make_ur10_diagram
+from robogp.models.checks import check_seed
+from robogp.models.datasets import Dataset
+from robogp.models.robots import UR10_Q_REF, ur10_urdf
+from robogp.models.trajectories import (QuinticWaypoints, cartesian_circle,
+                                        random_hemisphere_waypoints)
+from robogp.systems.collision_monitor import CollisionMonitor
+
+PUSH_LINKS = ("link_2", "link_3", "link_4", "link_5", "link_6")
+
+
+@dataclass(frozen=True)
+class Push:
+    """A push on `body` (a link name) at `point` p_BoBq_B (3,) [m] of it, from `start`
+    for `duration` [s]: F(t) = F_peak h(t), h rising from 0 to 1 in `rise` [s] (a raised
+    cosine, about 1.5 kN/s for 80 N in 50 ms, as a hand pushes), holding, and falling in
+    `rise` at the end; peak_force F_peak (3,) [N] in the world."""
+
+    start: float
+    duration: float
+    body: str
+    peak_force: tuple[float, float, float]
+    point: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rise: float = 0.05
+
+    @property
+    def end(self) -> float:
+        return self.start + self.duration
+
+    def force(self, t: float) -> np.ndarray:
+        """F_W (3,) [N] at time t [s]."""
+        if not self.start <= t <= self.end:
+            return np.zeros(3)
+        edge = min(t - self.start, self.end - t, self.rise) / self.rise
+        return np.asarray(self.peak_force) * 0.5 * (1.0 - np.cos(np.pi * edge))
+
+
+def ur10_plant() -> MultibodyPlant:
+    """The UR10 alone (no drives), for inverse kinematics and link positions."""
+    plant = MultibodyPlant(0.0)
+    add_model_file(plant, ur10_urdf(markers=True), "link_0")
+    plant.Finalize()
+    return plant
+
+
+def reaching_with_rests(num_points: int, seed: int, *, rest_range=(0.3, 2.0),
+                        max_joint_speed: float = 1.0, wrist_range: float = 1.5) -> QuinticWaypoints:
+    """Reaching `num_points` random hemisphere points from UR10_Q_REF, resting a random
+    U[rest_range] [s] at each (a repeated way-point). Joint 6 does not move the flange,
+    so position-only IK leaves it still: each way-point draws it from U[±wrist_range]
+    [rad] about UR10_Q_REF, and segments are re-timed for that motion. Every joint angle
+    is wrapped into (−π, π] about UR10_Q_REF (the same pose: the joints are revolute), as
+    the IK can wander to the ±2π joint limits, whose constraint forces no current model
+    knows."""
+    check_seed(seed)
+    plant = ur10_plant()
+    reach = random_hemisphere_waypoints(plant, plant.GetFrameByName(UR10_TOOL_FRAME), UR10_Q_REF,
+                                        num_points=num_points, max_joint_speed=max_joint_speed,
+                                        seed=seed)
+    rng = np.random.default_rng([seed, 7])
+    waypoints = UR10_Q_REF + wrap_angle(reach.waypoints - UR10_Q_REF)   # same poses, off the ±2π limits
+    waypoints[1:, 5] = UR10_Q_REF[5] + rng.uniform(-wrist_range, wrist_range, num_points)
+    speed = 1.875 * np.abs(np.diff(reach.waypoints, axis=0)).max(axis=1) / reach.durations
+    speed = np.where(speed > 1e-6, speed, 0.5 * max_joint_speed)       # peak speed [rad/s]
+    moves = np.maximum(1.875 * np.abs(np.diff(waypoints, axis=0)).max(axis=1) / speed, reach.durations)
+    rests = rng.uniform(*rest_range, num_points)
+    points = np.repeat(waypoints[1:], 2, axis=0)
+    durations = np.column_stack([moves, rests]).reshape(-1)
+    return QuinticWaypoints(np.vstack([waypoints[:1], points]), durations)
+
+
+def wrap_angle(angle):
+    """`angle` [rad] wrapped into (−π, π]."""
+    return np.pi - np.mod(np.pi - np.asarray(angle, dtype=np.float64), 2.0 * np.pi)
+
+
+def circle_then_rest(config: UR10Config, revolutions: float = 1.0):
+    """The circle of `config` (radius, speed) from UR10_Q_REF, `revolutions` turns; it holds
+    its end at rest after. Centred `radius` in +x of the flange (the −x circle of the
+    UR10 builder passes near the shoulder singularity, where the IK flips)."""
+    plant = ur10_plant()
+    tool = plant.GetFrameByName(UR10_TOOL_FRAME)
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, UR10_Q_REF)
+    start = plant.CalcPointsPositions(context, tool, np.zeros(3), plant.world_frame())[:, 0]
+    center = start + np.array([config.circle_radius, 0.0, 0.0])
+    return cartesian_circle(plant, tool, UR10_Q_REF, center=center, radius=config.circle_radius,
+                            speed=config.circle_speed, revolutions=revolutions)
+
+
+def body_centre(plant: MultibodyPlant, body: str) -> tuple[float, float, float]:
+    """p_BoBcm of `body` [m], where a push on it lands."""
+    return tuple(float(v) for v in plant.GetBodyByName(body).default_com())
+
+
+def tangent_direction(plant: MultibodyPlant, q, body: str) -> np.ndarray:
+    """The horizontal unit vector at `body`'s centre of mass tangent to circles about the
+    base z axis."""
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, q)
+    p = plant.CalcPointsPositions(context, plant.GetFrameByName(body), body_centre(plant, body),
+                                  plant.world_frame())[:, 0]
+    tangent = np.array([-p[1], p[0], 0.0])
+    return tangent / max(np.linalg.norm(tangent), 1e-9)
+
+
+def joint1_pushes(trajectory, starts, seed: int, force_range=(40.0, 80.0),
+                  duration_range=(0.5, 1.0)) -> list[Push]:
+    """Pushes on link_3's centre of mass, tangent to the base axis (mostly joint 1), of
+    random sign, peak force U[force_range] [N] and duration U[duration_range] [s]."""
+    rng = np.random.default_rng([check_seed(seed), 11])
+    plant = ur10_plant()
+    pushes = []
+    for start in starts:
+        q = trajectory.evaluate([start])[0][0]
+        direction = rng.choice([-1.0, 1.0]) * tangent_direction(plant, q, "link_3")
+        pushes.append(Push(float(start), float(rng.uniform(*duration_range)), "link_3",
+                           tuple(rng.uniform(*force_range) * direction), body_centre(plant, "link_3")))
+    return pushes
+
+
+def random_link_pushes(trajectory, starts, seed: int, force_range=(40.0, 80.0),
+                       duration_range=(0.5, 1.0), max_tilt: float = np.pi / 4) -> list[Push]:
+    """Pushes on random links of PUSH_LINKS at their origins: the tangent direction of
+    random sign tilted up or down by U[−max_tilt, max_tilt] [rad]."""
+    rng = np.random.default_rng([check_seed(seed), 13])
+    plant = ur10_plant()
+    pushes = []
+    for start in starts:
+        body = str(rng.choice(PUSH_LINKS))
+        q = trajectory.evaluate([start])[0][0]
+        tilt = rng.uniform(-max_tilt, max_tilt)
+        direction = rng.choice([-1.0, 1.0]) * np.cos(tilt) * tangent_direction(plant, q, body)
+        direction[2] = np.sin(tilt)
+        pushes.append(Push(float(start), float(rng.uniform(*duration_range)), body,
+                           tuple(rng.uniform(*force_range) * direction), body_centre(plant, body)))
+    return pushes
+
+
+def push_joint_torques(trajectory, pushes: list[Push]) -> np.ndarray:
+    """Jᵀ F_peak of each push at the configuration where it starts (P, n) [N·m]."""
+    plant = ur10_plant()
+    context = plant.CreateDefaultContext()
+    torques = []
+    for push in pushes:
+        plant.SetPositions(context, trajectory.evaluate([push.start])[0][0])
+        J = plant.CalcJacobianTranslationalVelocity(
+            context, JacobianWrtVariable.kV, plant.GetFrameByName(push.body), np.asarray(push.point),
+            plant.world_frame(), plant.world_frame())
+        torques.append(J.T @ np.asarray(push.peak_force))
+    return np.array(torques).reshape(len(pushes), plant.num_velocities())
+
+
+def scenario_config(seed: int = 0) -> UR10Config:
+    """The UR10 of chapter 4: drives, friction, the default PID (integral action on)."""
+    return UR10Config(friction=True, seed=check_seed(seed))
+
+
+def simulate_with_pushes(trajectory, pushes: list[Push], duration: float, *,
+                         config: UR10Config | None = None, current_noise_std: float = 0.0,
+                         seed: int = 0) -> tuple[Dataset, float]:
+    """Simulates the UR10 on `trajectory` for `duration` [s] with `pushes`; returns the
+    logged Dataset (measured current = drive current + N(0, current_noise_std²) [A]) and
+    the wall time of the simulation [s]."""
+    config = replace(config or scenario_config(seed), duration=duration)
+    diagram, plant, handles = make_ur10_diagram(config, trajectory=trajectory)
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    _set_initial_state(plant, handles, context)
+    ResetIntegratorFromFlags(simulator, "explicit_euler", plant.time_step())
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    port = plant.get_applied_spatial_force_input_port()
+    port.FixValue(plant_context, [])
+    start = time.perf_counter()
+    for push in sorted(pushes, key=lambda p: p.start):
+        if push.start >= duration:
+            break
+        simulator.AdvanceTo(push.start)
+        body = plant.GetBodyByName(push.body)
+        step = config.log_period
+        for t in np.arange(push.start, min(push.end, duration), step):
+            port.FixValue(plant_context, [_spatial_force(body, push.point, push.force(t + 0.5 * step))])
+            simulator.AdvanceTo(min(t + step, duration))
+        port.FixValue(plant_context, [])
+    simulator.AdvanceTo(duration)
+    wall = time.perf_counter() - start
+    metadata = {"config": asdict(config), "pushes": [asdict(p) for p in pushes],
+                "current_noise_std": current_noise_std, "seed": seed}
+    data = _dataset(plant, handles, context, duration, metadata)
+    noise = np.random.default_rng([check_seed(seed), 3]).standard_normal(data.motor_current.shape)
+    return replace(data, motor_current=data.motor_current + current_noise_std * noise), wall
+
+
+def _spatial_force(body, point, force: np.ndarray) -> ExternallyAppliedSpatialForce:
+    applied = ExternallyAppliedSpatialForce()
+    applied.body_index = body.index()
+    applied.p_BoBq_B = np.asarray(point, dtype=np.float64)
+    applied.F_Bq_W = SpatialForce(np.zeros(3), force)
+    return applied
+
+
+def replay_monitor(monitor: CollisionMonitor, data: Dataset) -> tuple[dict[str, np.ndarray], float]:
+    """Runs `monitor` on the recorded signals of `data` (a zero-order hold of each sample
+    from half a period before its time, the sample times as measurement_time; the monitor
+    updates at the sample times); returns its outputs at each sample time
+    (name → (T, size)) and the wall time of the simulation [s]."""
+    builder = DiagramBuilder()
+    n = data.num_joints
+    signals = [data.q, data.qd, data.qdd, data.position_error, data.velocity_error,
+               data.commanded_current, data.motor_current, data.time[:, None]]
+    values = np.hstack(signals)
+    period = float(np.median(np.diff(data.time)))
+    times = np.append(data.time, data.time[-1] + period) - 0.5 * period  # robust to round-off
+    source = builder.AddSystem(TrajectorySource(
+        PiecewisePolynomial.ZeroOrderHold(times, np.vstack([values, values[-1:]]).T)))
+    split = builder.AddSystem(Demultiplexer([n] * 7 + [1]))
+    builder.AddSystem(monitor)
+    builder.Connect(source.get_output_port(), split.get_input_port())
+    for k in range(8):
+        builder.Connect(split.get_output_port(k), monitor.get_input_port(k))
+    names = [monitor.get_output_port(k).get_name() for k in range(monitor.num_output_ports())]
+    loggers = {name: LogVectorOutput(monitor.GetOutputPort(name), builder, period) for name in names}
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.get_mutable_context().SetTime(float(data.time[0]))
+    simulator.Initialize()
+    start = time.perf_counter()
+    simulator.AdvanceTo(float(data.time[-1]) + 1.5 * period)
+    wall = time.perf_counter() - start
+    context = simulator.get_context()
+    outputs = {}
+    for name, logger in loggers.items():                  # a log at t shows the update before t
+        log = logger.FindLog(context)
+        outputs[name] = log.data().T[np.searchsorted(log.sample_times(), data.time + 0.5 * period)]
+    return outputs, wall

@@ -1,0 +1,19 @@
+"""Collision detection from motor currents (thesis ch. 4): the PP, SP and FC current
+models, their one-sample posterior, thresholds and detection figures, and the
+generalized-momentum observer that learns nothing."""
+
+from robogp.models.collision.detection import (Thresholds, collision_flags, detection_summary,
+                                               fixed_thresholds, split_rmse, variance_thresholds)
+from robogp.models.collision.estimators import (ESTIMATORS, CurrentEstimator, FCCurrentEstimator,
+                                                PPCurrentEstimator, SPCurrentEstimator)
+from robogp.models.collision.momentum import MomentumObserver
+from robogp.models.collision.monitor import CurrentMonitor, MonitorOutput
+from robogp.models.collision.parametric import ParametricTorque
+from robogp.models.collision.signals import MonitorSignals, QuasiStaticGate, concatenate, quasi_static
+from robogp.models.collision.step import StepPredictor
+
+__all__ = ["Thresholds", "collision_flags", "detection_summary", "fixed_thresholds", "split_rmse",
+           "variance_thresholds", "ESTIMATORS", "CurrentEstimator", "FCCurrentEstimator",
+           "PPCurrentEstimator", "SPCurrentEstimator", "MomentumObserver", "CurrentMonitor",
+           "MonitorOutput", "ParametricTorque", "MonitorSignals", "QuasiStaticGate", "concatenate",
+           "quasi_static", "StepPredictor"]

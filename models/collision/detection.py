@@ -1,0 +1,122 @@
+"""Thresholds, flags and the figures of merit of collision detection (thesis §4.2, §4.6).
+
+f_CD(s) is TRUE when |s_j| ≥ σ_CD,j for at least one joint j. σ_CD is set on
+collision-free data: the largest |i − î| of each joint (the rule of §4.6.2), or, for the
+input-dependent threshold of §4.3's future work, σ_CD,j(x) = κ_j √(var_j(x) + σ_n,j²)
+with κ_j the largest |s_j| / √(var_j + σ_n,j²) on those data. Currents in A, times in s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+THRESHOLD_MODES = ("fixed", "variance")
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """σ_CD per joint: mode "fixed" (values = σ_CD (n,) [A]) or "variance" (values = κ (n,),
+    noise_var = σ_n² (n,) [A²]); `at(variance)` gives σ_CD (n,) at one sample."""
+
+    mode: str
+    values: np.ndarray
+    noise_var: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.mode not in THRESHOLD_MODES:
+            raise ValueError(f"Thresholds.mode: expected one of {THRESHOLD_MODES}, got {self.mode!r}")
+        values = np.asarray(self.values, dtype=np.float64).reshape(-1)
+        if not (np.isfinite(values).all() and (values > 0).all()):
+            raise ValueError(f"Thresholds.values: expected finite values > 0, got {values}")
+        object.__setattr__(self, "values", values)
+        if self.mode == "variance":
+            noise = np.asarray(self.noise_var, dtype=np.float64).reshape(-1)
+            if noise.shape != values.shape or (noise < 0).any():
+                raise ValueError(f"Thresholds.noise_var: expected {values.size} values ≥ 0 [A²], "
+                                 f"got {self.noise_var!r}")
+            object.__setattr__(self, "noise_var", noise)
+
+    @property
+    def num_joints(self) -> int:
+        return self.values.size
+
+    def at(self, variance=None) -> np.ndarray:
+        """σ_CD [A] at a sample (n,), or at N samples (N, n) given their variances."""
+        if self.mode == "fixed":
+            return self.values if variance is None else np.broadcast_to(self.values, np.shape(variance))
+        if variance is None:
+            raise ValueError("variance thresholds need the posterior variance of the sample")
+        return self.values * np.sqrt(np.asarray(variance, dtype=np.float64) + self.noise_var)
+
+
+def fixed_thresholds(current, estimate) -> Thresholds:
+    """σ_CD,j = max_t |i_j − î_j| over collision-free samples (N, n) [A] (§4.6.2)."""
+    error = _errors(current, estimate)
+    return Thresholds("fixed", np.abs(error).max(axis=0))
+
+
+def variance_thresholds(current, estimate, variance, noise_std) -> Thresholds:
+    """κ_j = max_t |i_j − î_j| / √(var_j + σ_n,j²) over collision-free samples (N, n)."""
+    error = _errors(current, estimate)
+    noise_var = np.asarray(noise_std, dtype=np.float64) ** 2
+    scale = np.sqrt(np.asarray(variance, dtype=np.float64) + noise_var)
+    return Thresholds("variance", (np.abs(error) / scale).max(axis=0), noise_var)
+
+
+def collision_flags(signal, threshold) -> np.ndarray:
+    """Per joint |s_j| ≥ σ_CD,j: (N, n) bool; a sample is a collision where any is True."""
+    return np.abs(np.asarray(signal, dtype=np.float64)) >= threshold
+
+
+def split_rmse(current, estimate, qd, sigma_v: float) -> dict[str, np.ndarray]:
+    """RMSE per joint [A] over its quasi-static (|q̇_j| < σ_v) and dynamic samples (§4.6.1)."""
+    error = _errors(current, estimate)
+    still = np.abs(np.asarray(qd, dtype=np.float64)) < sigma_v
+    if still.shape != error.shape:
+        raise ValueError(f"qd: expected shape {error.shape} like the currents, got {still.shape}")
+
+    def rmse(mask):
+        counts = mask.sum(axis=0)
+        return np.sqrt(np.where(mask, error ** 2, 0.0).sum(axis=0) / np.maximum(counts, 1)), counts
+
+    (quasi, n_quasi), (dynamic, n_dynamic) = rmse(still), rmse(~still)
+    return {"quasi_static": quasi, "dynamic": dynamic, "quasi_static_samples": n_quasi,
+            "dynamic_samples": n_dynamic, "all": np.sqrt((error ** 2).mean(axis=0))}
+
+
+def detection_summary(time, collision, windows, settle: float) -> dict:
+    """Detections, delays and false positives of a collision flag (N,) at `time` (N,) [s].
+
+    windows: (start, end) [s] of each push. A push is detected when the flag rises inside
+    its window; its delay is the first flagged time minus its start. Samples within
+    `settle` [s] after a push ends (the controller recovering) count neither way; every
+    other flagged stretch is one false positive, over `collision_free_s` of samples.
+    """
+    time = np.asarray(time, dtype=np.float64)
+    collision = np.asarray(collision, dtype=bool)
+    if collision.shape != time.shape:
+        raise ValueError(f"collision: expected shape {time.shape} like time, got {collision.shape}")
+    excluded = np.zeros(time.shape, dtype=bool)
+    detected, delays = [], []
+    for start, end in windows:
+        inside = (time >= start) & (time <= end)
+        hits = np.flatnonzero(inside & collision)
+        detected.append(bool(hits.size))
+        delays.append(float(time[hits[0]] - start) if hits.size else float("nan"))
+        excluded |= (time >= start) & (time <= end + settle)
+    free = ~excluded
+    period = float(np.median(np.diff(time))) if time.size > 1 else 0.0
+    false = collision & free
+    rises = np.flatnonzero(false & ~np.concatenate([[False], false[:-1]]))
+    return {"detected": detected, "delay_s": delays, "false_positives": int(rises.size),
+            "false_positive_times": time[rises].tolist(), "collision_free_s": float(free.sum() * period)}
+
+
+def _errors(current, estimate) -> np.ndarray:
+    current, estimate = np.asarray(current, dtype=np.float64), np.asarray(estimate, dtype=np.float64)
+    if current.shape != estimate.shape or current.ndim != 2:
+        raise ValueError(f"expected measured and estimated currents of the same shape (N, n), "
+                         f"got {current.shape} and {estimate.shape}")
+    return current - estimate

@@ -1,0 +1,189 @@
+"""GP models of the motor currents (thesis §4.4–4.5), one GP per joint, i_j [A].
+
+Every model shares the parametric part (4.6)–(4.7): the linear kernel φ_jᵀ Σ_w φ_j' on
+φ_j = [Φ^d_j(x), q̈_j, sign(q̇_j), q̇_j], row j of the rigid-body regressor (3.2) followed
+by the drive and kinetic-friction features (`drive_friction_features`), w̄ = 0, diagonal
+Σ_w. On top of it:
+
+- PP: nothing else (4.7);
+- SP: an RBF on x = [q, q̇, q̈] (3.7 with that PP);
+- FC: a_j(x) k_RBF(x̄, x̄') a_j(x') on the augmented input x̄ (4.8), a_j = 1 when
+  |q̇_j| < σ_v (4.10), so the non-parametric part acts only in quasi-static samples.
+
+Each joint's current is centred and divided by its standard deviation; hyperparameters
+by L-BFGS-B on the marginal likelihood of `train_samples` evenly spaced samples, then the
+posterior conditions on all samples given to `fit` (5000 in §4.6). `predict` costs
+O(N) a query for the mean and O(N²) for the variance; `robogp.models.collision.step.
+StepPredictor` answers one sample in numpy for a control-rate block. The regressor rows
+Φ^d cost 10 inverse dynamics a moving body and sample: pass them as `phi` to evaluate
+them once for several models.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from robogp.models.collision.signals import (MonitorSignals, QuasiStaticGate, check_sigma_v,
+                                             drive_friction_features)
+from robogp.models.dynamics import RigidBodyRegressor
+from robogp.models.gp import ExactGP
+from robogp.models.kernels import RBF, Kernel, Linear, VerticalRescaling
+
+FRICTION_FEATURES = 3
+
+
+class CurrentEstimator:
+    """Shared fit/predict; subclasses set `name` and the non-parametric part
+    (`np_inputs`, `_np_kernel`). noise_std: the initial σ_n of the standardised current;
+    max_iter, train_samples, seed: of the hyperparameter training. Learned state:
+    ``gps_`` (one ExactGP a joint), ``offset_`` and ``scale_`` (n,) [A]."""
+
+    name = ""
+
+    def __init__(self, regressor: RigidBodyRegressor, *, noise_std: float = 0.05,
+                 max_iter: int = 100, train_samples: int | None = 1000, seed: int = 0):
+        self.regressor = regressor
+        self.num_joints = regressor.num_joints
+        self.noise_std, self.max_iter = noise_std, int(max_iter)
+        self.train_samples, self.seed = train_samples, int(seed)
+
+    # ------------------------------------------------------------------ design
+    def regressor_rows(self, signals: MonitorSignals) -> np.ndarray:
+        """Φ^d at every sample (N, n, P); pass it to fit/predict to evaluate it once."""
+        return self.regressor(signals.q, signals.qd, signals.qdd)
+
+    def designs(self, signals: MonitorSignals, phi: np.ndarray | None = None) -> list[torch.Tensor]:
+        """Joint j's GP input [non-parametric inputs, Φ^d_j, q̈_j, sign q̇_j, q̇_j] (N, D_j)."""
+        signals.check_joints(self.num_joints, type(self).__name__)
+        phi = self.regressor_rows(signals) if phi is None else np.asarray(phi, dtype=np.float64)
+        expected = (signals.num_samples, self.num_joints, self.regressor.num_parameters)
+        if phi.shape != expected:
+            raise ValueError(f"phi: expected the regressor rows of shape {expected}, got {phi.shape}")
+        np_inputs = self.np_inputs(signals)
+        designs = []
+        for j in range(self.num_joints):
+            friction = drive_friction_features(signals.qd[:, j], signals.qdd[:, j])
+            designs.append(torch.as_tensor(np.hstack([np_inputs, phi[:, j], friction])))
+        return designs
+
+    def np_inputs(self, signals: MonitorSignals) -> np.ndarray:
+        return np.empty((signals.num_samples, 0))
+
+    def _np_kernel(self, j: int, np_design: torch.Tensor) -> Kernel | None:
+        return None
+
+    def _kernel(self, j: int, design: torch.Tensor) -> Kernel:
+        width = self._np_inputs_width()
+        phi = design[:, width:]
+        power = (phi ** 2).mean(dim=0).clamp_min(1e-8)
+        linear = Linear(phi.shape[1], variances=1.0 / (phi.shape[1] * power),
+                        active=list(range(width, design.shape[1])))
+        extra = self._np_kernel(j, design[:, :width])
+        return linear if extra is None else linear + extra
+
+    def _np_inputs_width(self) -> int:
+        return 0
+
+    # ---------------------------------------------------------------- learning
+    def fit(self, signals: MonitorSignals, current, phi: np.ndarray | None = None) -> "CurrentEstimator":
+        """Learns i = f(signals) from N collision-free samples; current (N, n) [A]."""
+        current = np.asarray(current, dtype=np.float64)
+        if current.shape != (signals.num_samples, self.num_joints) or not np.isfinite(current).all():
+            raise ValueError(f"current: expected finite values of shape "
+                             f"{(signals.num_samples, self.num_joints)} [A], got {current.shape}")
+        designs = self.designs(signals, phi)
+        self.offset_ = current.mean(axis=0)
+        self.scale_ = np.maximum(current.std(axis=0), 1e-9)
+        targets = torch.as_tensor((current - self.offset_) / self.scale_)
+        self.gps_ = [self._fit_one(j, x, targets[:, j]) for j, x in enumerate(designs)]
+        return self
+
+    def _fit_one(self, j: int, x: torch.Tensor, y: torch.Tensor) -> ExactGP:
+        rows = even_subset(x.shape[0], self.train_samples)
+        gp = ExactGP(self._kernel(j, x[rows]), noise_std=self.noise_std).fit(
+            x[rows], y[rows], seed=self.seed, max_iter=self.max_iter)
+        return gp if rows.size == x.shape[0] else gp.condition_on(x, y)
+
+    def predict(self, signals: MonitorSignals, phi: np.ndarray | None = None,
+                return_var: bool = True):
+        """Posterior mean (N, n) [A] and, with return_var, the latent variance (N, n) [A²]."""
+        self._check_fitted()
+        results = [gp.predict(x, return_var=return_var) for gp, x in zip(self.gps_, self.designs(signals, phi))]
+        if not return_var:
+            return np.stack([r.numpy() for r in results], axis=1) * self.scale_ + self.offset_
+        mean = np.stack([m.numpy() for m, _ in results], axis=1) * self.scale_ + self.offset_
+        return mean, np.stack([v.numpy() for _, v in results], axis=1) * self.scale_ ** 2
+
+    @property
+    def noise_std_(self) -> np.ndarray:
+        """The trained σ_n of each joint's current (n,) [A]."""
+        self._check_fitted()
+        return np.array([float(gp.noise_std_[0]) for gp in self.gps_]) * self.scale_
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "gps_"):
+            raise ValueError(f"this {type(self).__name__} is not fitted yet: call "
+                             "fit(signals, current) first")
+
+
+class PPCurrentEstimator(CurrentEstimator):
+    """PP with kinetic-friction features (4.6)–(4.7)."""
+
+    name = "PP"
+
+
+class SPCurrentEstimator(CurrentEstimator):
+    """SP (3.7): the PP of (4.7) plus an ARD RBF on [q, q̇, q̈]."""
+
+    name = "SP"
+
+    def np_inputs(self, signals):
+        return np.hstack([signals.q, signals.qd, signals.qdd])
+
+    def _np_inputs_width(self):
+        return 3 * self.num_joints
+
+    def _np_kernel(self, j, np_design):
+        return RBF(np_design.shape[1], lengthscales=spread(np_design), variance=0.1,
+                   active=list(range(np_design.shape[1])))
+
+
+class FCCurrentEstimator(CurrentEstimator):
+    """FC (4.10): the PP of (4.7) plus the RBF on x̄ (4.8) gated by a_j (|q̇_j| < σ_v)."""
+
+    name = "FC"
+
+    def __init__(self, regressor: RigidBodyRegressor, *, sigma_v: float = 1e-2, **options):
+        super().__init__(regressor, **options)
+        self.sigma_v = check_sigma_v(sigma_v)
+
+    def np_inputs(self, signals):
+        return signals.augmented()
+
+    def _np_inputs_width(self):
+        return 6 * self.num_joints
+
+    def _np_kernel(self, j, np_design):
+        gate = QuasiStaticGate(self.num_joints + j, self.sigma_v)
+        on = gate(np_design) > 0
+        rows = np_design[on] if int(on.sum()) > 1 else np_design
+        rbf = RBF(np_design.shape[1], lengthscales=spread(rows), variance=0.1)
+        return VerticalRescaling(rbf, gate, active=list(range(np_design.shape[1])))
+
+
+ESTIMATORS = {"PP": PPCurrentEstimator, "SP": SPCurrentEstimator, "FC": FCCurrentEstimator}
+
+
+def spread(x: torch.Tensor) -> torch.Tensor:
+    """Initial RBF lengthscales: each column's standard deviation, at least 1e-4."""
+    return x.std(dim=0).clamp_min(1e-4)
+
+
+def even_subset(count: int, size: int | None) -> np.ndarray:
+    """`size` indices evenly spaced over range(count) (all when size is None or ≥ count)."""
+    if size is None or size >= count:
+        return np.arange(count)
+    if size < 1:
+        raise ValueError(f"train_samples: expected a positive number of samples, got {size}")
+    return np.linspace(0, count - 1, int(size)).round().astype(np.int64)

@@ -1,0 +1,96 @@
+"""The generalized-momentum observer (De Luca & Mattone 2003) on the nominal model.
+
+With p = M_eq(q) q̇, M_eq = M + K_r² J_m (4.4), the model M_eq q̈ + C q̇ + g + B_eq q̇ =
+K_eq i + τ_ext and Ṁ = C + Cᵀ give ṗ = K_eq i + Cᵀ q̇ − g − B_eq q̇ + τ_ext. The residual
+
+    r(t) = K_O (p(t) − p(0) − ∫₀ᵗ (K_eq i + Cᵀ q̇ − g − B_eq q̇ + r) ds)
+
+follows τ_ext through a first-order filter of bandwidth K_O [1/s], without q̈. Friction
+is not in the nominal model (nothing is learned), so it shows in r. Discrete: the
+integral by the rectangle rule at the sample period, each step with the previous
+sample's terms; Cᵀ q̇ = Ṁ q̇ − C q̇ with Ṁ q̇ a
+central difference of M along q̇. The residual is reported as a current, r / K_eq [A].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+
+from robogp.models.drives import DriveParameters
+
+DIRECTION_STEP = 1e-6        # s: the step along q̇ of the central difference of M
+
+
+class MomentumObserver:
+    """The observer of the robot in `urdf_text` (first body welded) with `drive`.
+
+    gain K_O [1/s]; period: sample period [s]. `reset(q, qd)` starts it; `step(q, qd,
+    current)` (n,) [rad, rad/s, A] returns r / K_eq (n,) [A].
+    """
+
+    def __init__(self, urdf_text: str, drive: DriveParameters, gain: float = 25.0,
+                 period: float = 0.008):
+        if not (gain > 0 and period > 0):
+            raise ValueError(f"gain and period: expected > 0, got {gain} 1/s and {period} s")
+        plant = MultibodyPlant(0.0)
+        (instance,) = Parser(plant).AddModelsFromString(urdf_text, "urdf")
+        plant.WeldFrames(plant.world_frame(), plant.get_body(plant.GetBodyIndices(instance)[0]).body_frame())
+        plant.Finalize()
+        if plant.num_velocities() != drive.num_joints:
+            raise ValueError(f"drive: expected {plant.num_velocities()} joints like the robot, "
+                             f"got {drive.num_joints}")
+        self._plant, self._context = plant, plant.CreateDefaultContext()
+        self.drive, self.gain, self.period = drive, float(gain), float(period)
+        self.num_joints = drive.num_joints
+        self._integral = self._p0 = self._residual = None
+
+    def _mass(self, q) -> np.ndarray:
+        self._plant.SetPositions(self._context, q)
+        return self._plant.CalcMassMatrix(self._context) + np.diag(self.drive.reflected_inertia)
+
+    def momentum(self, q, qd) -> np.ndarray:
+        """p = M_eq(q) q̇ [N·m·s]."""
+        return self._mass(q) @ qd
+
+    def _drift(self, q, qd) -> np.ndarray:
+        """Cᵀ q̇ − g − B_eq q̇ [N·m]."""
+        step = DIRECTION_STEP
+        m_dot_qd = (self._mass(q + step * qd) - self._mass(q - step * qd)) @ qd / (2 * step)
+        self._plant.SetPositionsAndVelocities(self._context, np.concatenate([q, qd]))
+        coriolis = self._plant.CalcBiasTerm(self._context)
+        gravity = self._plant.CalcGravityGeneralizedForces(self._context)    # = −g
+        return m_dot_qd - coriolis + gravity - self.drive.joint_damping * qd
+
+    def reset(self, q, qd) -> None:
+        """Starts at the sample (q, q̇): p(0) and a zero integral and residual."""
+        q, qd = self._check(q, "q"), self._check(qd, "qd")
+        self._p0 = self.momentum(q, qd)
+        self._integral = np.zeros(self.num_joints)
+        self._residual = np.zeros(self.num_joints)
+        self._rate = None                                     # ṗ of the model at the last sample
+
+    def step(self, q, qd, current) -> np.ndarray:
+        """r / K_eq [A] at the sample (q, q̇, i): the integral runs to this sample with the
+        previous sample's terms (what acted since), then r = K_O (p − p(0) − ∫)."""
+        if self._p0 is None:
+            raise ValueError("MomentumObserver: call reset(q, qd) before step")
+        q, qd, current = self._check(q, "q"), self._check(qd, "qd"), self._check(current, "current")
+        if self._rate is not None:
+            self._integral += self.period * (self._rate + self._residual)
+            self._residual = self.gain * (self.momentum(q, qd) - self._p0 - self._integral)
+        self._rate = self.drive.current_to_torque * current + self._drift(q, qd)
+        return self._residual / self.drive.current_to_torque
+
+    def run(self, q, qd, current) -> np.ndarray:
+        """The residual current (N, n) [A] over a recorded run (N, n), reset at its start."""
+        q, qd, current = (np.asarray(a, dtype=np.float64) for a in (q, qd, current))
+        self.reset(q[0], qd[0])
+        return np.stack([self.step(*row) for row in zip(q, qd, current)])
+
+    def _check(self, value, name: str) -> np.ndarray:
+        array = np.asarray(value, dtype=np.float64)
+        if array.shape != (self.num_joints,) or not np.isfinite(array).all():
+            raise ValueError(f"{name}: expected {self.num_joints} finite values, got {value!r}")
+        return array

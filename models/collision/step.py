@@ -1,0 +1,147 @@
+"""The posterior of a fitted current model at one sample, in numpy, for a block's update.
+
+For joint j, with Φ̃_j (N, F) the training rows of the parametric features φ_j, Σ_w their
+prior variances, α_j = (K_j + σ_n² I)⁻¹ y_j, and s_j, o_j the target scale and offset:
+
+    mean_j(x) = s_j (φ_j(x)ᵀ ŵ_j + Σ_{n∈R_j} α_jn k_RBF(x̃, x̃_n)) + o_j,   ŵ_j = Σ_w Φ̃_jᵀ α_j,
+
+where R_j are the samples the non-parametric part sees (all for SP, the quasi-static
+ones for FC, none for PP) and x̃ its input. φ_j(x)ᵀ ŵ_j is one Drake inverse dynamics
+at the parameters ŵ_j (`ParametricTorque`), so a sample costs n + 1 of them plus
+O(|R_j|) — not the regressor's 10 a body.
+
+The latent variance (PP and FC), with C = (K_j + σ_n² I)⁻¹, k_R = k_RBF(X̃_R, x̃) and
+a = a_j(x) ∈ {0, 1}:
+
+    var_j(x) = s_j² (φᵀ S φ + a (λ − k_Rᵀ C_RR k_R) − 2a φᵀ B k_R),
+    S = Σ_w − Σ_w Φ̃ᵀ C Φ̃ Σ_w,   B = Σ_w Φ̃ᵀ C_{:,R},
+
+precomputed in O(N² (F + |R|)); a sample needs the full regressor row φ_j and O(F² +
+F |R| + |R|²). SP's variance (R = all samples) is O(N²) a sample and is not offered here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from robogp.models.collision.estimators import CurrentEstimator
+from robogp.models.collision.parametric import ParametricTorque
+from robogp.models.collision.signals import MonitorSignals, drive_friction_features
+from robogp.models.kernels import RBF, Linear, Sum, VerticalRescaling
+
+
+class _JointPosterior:
+    """What one joint's GP needs at a sample, split into its parametric and RBF parts."""
+
+    def __init__(self, gp, with_variance: bool):
+        kernel = gp.kernels_[0]
+        parts = list(kernel.kernels) if isinstance(kernel, Sum) else [kernel]
+        linear = parts[0]
+        if not isinstance(linear, Linear) or len(parts) > 2:
+            raise ValueError("expected a current model's kernel: Linear [+ RBF | gated RBF]")
+        with torch.no_grad():
+            X, alpha = gp.X_, gp.alpha_[0]
+            self.linear_columns = list(linear.active)
+            variances = linear.variances.detach()
+            phi = X[:, self.linear_columns]
+            self.weights = (variances * (phi.T @ alpha)).numpy()          # ŵ_j (F,)
+            self.gate, rows, rbf = _np_part(parts[1] if len(parts) == 2 else None, X)
+            self.rbf_columns = [] if rbf is None else list(parts[1].active)
+            if rbf is not None:
+                self.rbf_variance = float(rbf.variance)
+                self.lengthscales = rbf.lengthscales.detach().numpy()
+                self.rbf_points = (X[rows][:, self.rbf_columns].numpy() / self.lengthscales)
+                self.rbf_alpha = alpha[rows].numpy()
+            if with_variance:
+                self._prepare_variance(gp, phi, variances, rows)
+
+    def _prepare_variance(self, gp, phi, variances, rows) -> None:
+        if self.gate is None and rows.size:
+            raise ValueError("the one-sample variance is offered for PP and FC, not SP "
+                             "(its RBF sees every sample: O(N²) a sample)")
+        L = gp.L_[0]
+        c_phi = torch.cholesky_solve(phi, L)                                 # C Φ̃ (N, F)
+        self.S = (torch.diag(variances) - variances[:, None] * (phi.T @ c_phi) * variances).numpy()
+        if rows.size:
+            unit = torch.zeros(L.shape[0], rows.size, dtype=L.dtype)
+            unit[rows, np.arange(rows.size)] = 1.0
+            c_rows = torch.cholesky_solve(unit, L)                           # C_{:,R} (N, |R|)
+            self.C_RR = c_rows[rows].numpy()
+            self.B = (variances[:, None] * (phi.T @ c_rows)).numpy()
+
+    def rbf_terms(self, x_np: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(on, k_R): the samples of x_np (N, d) where the part acts (N,) bool, and k_R
+        (N_on, |R_j|) there."""
+        if not self.rbf_columns:
+            return np.zeros(x_np.shape[0], dtype=bool), np.zeros((0, 0))
+        on = np.ones(x_np.shape[0], dtype=bool) if self.gate is None else (
+            np.abs(x_np[:, self.gate.column]) < self.gate.sigma_v)
+        z = x_np[on] / self.lengthscales
+        squared = ((z[:, None, :] - self.rbf_points[None]) ** 2).sum(axis=-1) if z.shape[0] == 1 \
+            else (z ** 2).sum(1)[:, None] + (self.rbf_points ** 2).sum(1)[None] - 2.0 * z @ self.rbf_points.T
+        return on, self.rbf_variance * np.exp(-0.5 * np.maximum(squared, 0.0))
+
+
+def _np_part(extra, X):
+    """(gate, rows R_j, RBF) of the non-parametric term; (None, [], None) for PP."""
+    if extra is None:
+        return None, np.zeros(0, dtype=np.int64), None
+    if isinstance(extra, VerticalRescaling) and isinstance(extra.kernel, RBF):
+        on = extra.scale(X[:, list(extra.active)]).numpy() > 0
+        return extra.scale, np.flatnonzero(on), extra.kernel
+    if isinstance(extra, RBF):
+        return None, np.arange(X.shape[0]), extra
+    raise ValueError(f"expected an RBF or a gated RBF next to the linear kernel, got "
+                     f"{type(extra).__name__}")
+
+
+class StepPredictor:
+    """mean(signals) (N, n) [A] and, with `with_variance`, variance(signals) (N, n) [A²]
+    of a fitted `CurrentEstimator`, equal to its `predict`; built for one sample a call."""
+
+    def __init__(self, estimator: CurrentEstimator, with_variance: bool = False):
+        estimator._check_fitted()
+        self.estimator = estimator
+        self.num_joints = estimator.num_joints
+        self.with_variance = with_variance
+        self._joints = [_JointPosterior(gp, with_variance) for gp in estimator.gps_]
+        num_params = estimator.regressor.num_parameters
+        self._torque = ParametricTorque(estimator.regressor,
+                                        [j.weights[:num_params] for j in self._joints])
+        self._scale, self._offset = estimator.scale_, estimator.offset_
+
+    def mean(self, signals: MonitorSignals) -> np.ndarray:
+        """The posterior mean of every joint's current (N, n) [A] at N samples."""
+        signals.check_joints(self.num_joints, "StepPredictor")
+        num_params = self.estimator.regressor.num_parameters
+        rigid = np.stack([np.diag(self._torque(*row)) for row in zip(signals.q, signals.qd, signals.qdd)])
+        x_np = self.estimator.np_inputs(signals)
+        mean = np.empty((signals.num_samples, self.num_joints))
+        for j, joint in enumerate(self._joints):
+            friction = drive_friction_features(signals.qd[:, j], signals.qdd[:, j])
+            mean[:, j] = rigid[:, j] + friction @ joint.weights[num_params:]
+            if joint.rbf_columns:
+                on, k = joint.rbf_terms(x_np)
+                mean[on, j] += k @ joint.rbf_alpha
+        return mean * self._scale + self._offset
+
+    def variance(self, signals: MonitorSignals, phi: np.ndarray | None = None) -> np.ndarray:
+        """The latent posterior variance of every joint's current (N, n) [A²] at N samples;
+        phi: their regressor rows (N, n, P), evaluated here when None."""
+        if not self.with_variance:
+            raise ValueError("this StepPredictor was built without variances: pass with_variance=True")
+        signals.check_joints(self.num_joints, "StepPredictor")
+        phi = self.estimator.regressor_rows(signals) if phi is None else phi
+        x_np = self.estimator.np_inputs(signals)
+        variance = np.empty((signals.num_samples, self.num_joints))
+        for j, joint in enumerate(self._joints):
+            friction = drive_friction_features(signals.qd[:, j], signals.qdd[:, j])
+            features = np.hstack([phi[:, j], friction])                      # (N, F)
+            value = np.einsum("nf,fg,ng->n", features, joint.S, features)
+            on, k = joint.rbf_terms(x_np)
+            if on.any():
+                value[on] += (joint.rbf_variance - np.einsum("nr,rs,ns->n", k, joint.C_RR, k)
+                              - 2.0 * np.einsum("nf,fr,nr->n", features[on], joint.B, k))
+            variance[:, j] = np.maximum(value, 0.0)
+        return variance * self._scale ** 2
