@@ -102,6 +102,7 @@ def test_joint_terms_let_least_squares_recover_rotor_inertia_and_kinetic_frictio
     assert np.allclose(per_joint[:, 1:], np.stack([viscous, coulomb], axis=1), rtol=1e-6)
 
 
+@pytest.mark.slow
 def test_gip_with_friction_learns_coulomb_friction_that_plain_gip_cannot(scara):
     (q, qd, qdd, tau), (q_test, qd_test, qdd_test, tau_test) = scara
     coulomb = np.array([2.0, 1.5, 15.0, 0.3])
