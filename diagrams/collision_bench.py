@@ -63,10 +63,10 @@ class CollisionBenchConfig:
     max_joint_speed: float = 1.5                    # rad/s
     posterior_samples: int = 2000
     train_samples: int = 300
-    max_iter: int = 30
+    max_iter: int = 100
     sigma_v_candidates: tuple[float, ...] = (3e-3, 1e-2, 3e-2)   # rad/s
     cv_train_samples: int = 200
-    cv_max_iter: int = 15
+    cv_max_iter: int = 40
     current_noise_std: float = 0.02
     circle_revolutions: float = 1.0
     circle_rest_s: float = 20.0
