@@ -1,0 +1,121 @@
+"""CollisionMonitor in isolation (FixValue, forced discrete updates), its bad-input
+behaviour, and the replay diagram that runs it on recorded signals."""
+
+import numpy as np
+import pytest
+
+from robogp.models.collision import (ESTIMATORS, CurrentMonitor, MonitorSignals, StepPredictor,
+                                     fixed_thresholds)
+from robogp.models.datasets import Dataset
+from robogp.models.dynamics import RigidBodyRegressor
+from robogp.models.robots import ur10_urdf_text
+from robogp.systems.collision_monitor import SIGNAL_PORTS, CollisionMonitor
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+PERIOD = 0.008
+
+
+@pytest.fixture(scope="module")
+def monitor():
+    regressor = RigidBodyRegressor(ur10_urdf_text(markers=False))
+    rng = np.random.default_rng(0)
+    signals = MonitorSignals(*rng.normal(0, 0.5, (6, 40, 6)))
+    current = rng.normal(0, 1.0, (40, 6))
+    model = ESTIMATORS["FC"](regressor, max_iter=3, train_samples=None).fit(signals, current)
+    step = StepPredictor(model)
+    thresholds = fixed_thresholds(current, step.mean(signals))
+    return CurrentMonitor(step, thresholds), signals, current
+
+
+def _fix(block, context, sample: MonitorSignals, current, taken=None):
+    x = sample.augmented()[0]
+    for k, name in enumerate(SIGNAL_PORTS):
+        block.GetInputPort(name).FixValue(context, x[6 * k:6 * (k + 1)])
+    if current is not None:
+        block.GetInputPort("motor_current").FixValue(context, current)
+    if taken is not None:
+        block.GetInputPort("measurement_time").FixValue(context, [taken])
+
+
+def _update(block, context):
+    update = block.EvalUniquePeriodicDiscreteUpdate(context)
+    names = [block.get_output_port(k).get_name() for k in range(block.num_output_ports())]
+    return {name: update.get_vector(k).CopyToVector() for k, name in enumerate(names)}
+
+
+def test_port_names_match_the_docstring_block(monitor, assert_ports_match_docstring):
+    block = CollisionMonitor(monitor[0], PERIOD)
+    assert_ports_match_docstring(block)
+    assert block.GetOutputPort("estimated_current").size() == 6
+    assert block.GetOutputPort("collision").size() == 1
+
+
+def test_outputs_equal_the_model_and_a_push_raises_the_flag(monitor):
+    model, signals, current = monitor
+    block = CollisionMonitor(model, PERIOD)
+    context = block.CreateDefaultContext()
+    sample = signals.rows([5])
+    _fix(block, context, sample, current[5], taken=0.0)
+    out = _update(block, context)
+    expected = model(sample, current[5])
+    assert np.allclose(out["estimated_current"], expected.estimate)
+    assert np.allclose(out["threshold"], model.thresholds.values)
+    assert out["valid"][0] == 1.0 and out["collision"][0] == 0.0
+    pushed = current[5] + np.r_[0.0, 0.0, -2.0 * model.thresholds.values[2], 0.0, 0.0, 0.0]
+    _fix(block, context, sample, pushed, taken=0.0)
+    out = _update(block, context)
+    assert out["collision"][0] == 1.0 and out["contact_joints"].tolist() == [0, 0, 1, 0, 0, 0]
+
+
+@pytest.mark.parametrize("fault", ["nan_current", "missing_current", "stale", "nan_velocity"])
+def test_an_invalid_measurement_is_flagged_never_a_silent_no_collision(monitor, fault):
+    model, signals, current = monitor
+    block = CollisionMonitor(model, PERIOD)
+    context = block.CreateDefaultContext()
+    context.SetTime(1.0)
+    sample, measured, taken = signals.rows([2]), current[2].copy(), 1.0
+    if fault == "nan_current":
+        measured[4] = np.nan
+    elif fault == "missing_current":
+        measured = None
+    elif fault == "stale":
+        taken = 1.0 - 3 * PERIOD
+    else:
+        sample = MonitorSignals.from_vector(np.where(np.arange(36) == 7, 0.0, sample.augmented()[0]), 6)
+    _fix(block, context, sample, measured, taken)
+    if fault == "nan_velocity":
+        block.GetInputPort("joint_velocity").FixValue(context, np.full(6, np.nan))
+    out = _update(block, context)
+    assert out["valid"][0] == 0.0 and out["collision"][0] == 1.0
+    assert np.isnan(out["monitoring_signal"]).all() and not out["contact_joints"].any()
+
+
+def test_a_fresh_measurement_without_a_timestamp_is_valid(monitor):
+    model, signals, current = monitor
+    block = CollisionMonitor(model, PERIOD)
+    context = block.CreateDefaultContext()
+    _fix(block, context, signals.rows([1]), current[1])
+    assert _update(block, context)["valid"][0] == 1.0
+
+
+def test_bad_construction_is_refused(monitor):
+    with pytest.raises(ValueError, match="period"):
+        CollisionMonitor(monitor[0], 0.0)
+    with pytest.raises(ValueError, match="max_age"):
+        CollisionMonitor(monitor[0], PERIOD, max_age=-1.0)
+
+
+def test_the_replay_diagram_runs_the_block_on_recorded_samples(monitor):
+    from robogp.diagrams.collision_scenario import replay_monitor
+
+    model, signals, current = monitor
+    count = 12
+    rows = signals.rows(slice(0, count))
+    data = Dataset(time=PERIOD * np.arange(count), q=rows.q, qd=rows.qd, qdd=rows.qdd,
+                   tau=np.zeros((count, 6)), motor_current=current[:count],
+                   commanded_current=rows.commanded_current, position_error=rows.position_error,
+                   velocity_error=rows.velocity_error, friction_torque=np.zeros((count, 6)))
+    outputs, _ = replay_monitor(CollisionMonitor(model, PERIOD), data)
+    expected = np.vstack([model(rows.rows([k]), current[k]).estimate for k in range(count)])
+    assert np.allclose(outputs["estimated_current"], expected)
+    assert (outputs["valid"] == 1.0).all()
