@@ -46,6 +46,7 @@ class DatasetReplay(LeafSystem):
         if np.any(np.diff(dataset.time) <= 0):
             raise ValueError("dataset.time: expected strictly increasing sample times")
         self._dataset = dataset
+        self._finite = np.all([np.isfinite(getattr(dataset, name)).all(axis=1) for name in SIGNALS], axis=0)
         self._end = dataset.time[-1] + (np.median(np.diff(dataset.time)) if dataset.num_samples > 1 else 0.0)
         n = dataset.num_joints
         for name in SIGNALS:
@@ -82,7 +83,6 @@ class DatasetReplay(LeafSystem):
 
     def _calc_valid(self, context, output: BasicVector):
         t = context.get_time()
-        i = self.sample_index(t)
-        finite = all(np.isfinite(getattr(self._dataset, name)[i]).all() for name in SIGNALS)
+        finite = self._finite[self.sample_index(t)]
         inside = self._dataset.time[0] <= t <= self._end
         output.SetAtIndex(0, float(finite and inside))
