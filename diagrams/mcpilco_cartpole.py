@@ -23,6 +23,7 @@ from pydrake.systems.primitives import (Adder, LogVectorOutput, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from robogp.diagrams.cartpole import CARTPOLE_SPEC, CartPoleConfig
+from robogp.models.datasets import Dataset
 from robogp.models.mcpilco import RBFPolicy, Trial, exploration_forces
 from robogp.models.robots import CARTPOLE_FORCE_LIMIT
 from robogp.models.checks import check_seed
@@ -125,6 +126,37 @@ def run_cartpole_trial(config: CartPoleTrialConfig, policy: RBFPolicy | None = N
     return Trial(states=log(handles.measured_logger)[: steps + 1],
                  forces=log(handles.force_logger)[1: steps + 1, 0],
                  true_states=log(handles.state_logger)[: steps + 1])
+
+
+def trial_dataset(trial: Trial, period: float, metadata: dict | None = None) -> Dataset:
+    """A trial as a `Dataset` (write it with `write_dataset`, replay it with DatasetReplay):
+    time k·period [s]; q = measured [q1, q2] [m, rad], qd = measured [q̇1, q̇2] (its state
+    port is the policy's input); qdd by central differences of qd; tau = [force, 0] [N,
+    N·m], the force applied from each sample on (the last sample repeats the last force).
+    The cart-pole has no drives, tracking controller or friction: motor_current,
+    commanded_current, position_error, velocity_error and friction_torque are 0. The true
+    states are not kept (a recording knows only what it measured)."""
+    states = np.asarray(trial.states, dtype=np.float64)
+    forces = np.asarray(trial.forces, dtype=np.float64)
+    if states.ndim != 2 or states.shape[1] != 4 or forces.shape != (states.shape[0] - 1,):
+        raise ValueError(f"trial: expected states (T+1, 4) and forces (T,), got "
+                         f"{states.shape} and {forces.shape}")
+    if not period > 0:
+        raise ValueError(f"period: expected > 0 s, got {period}")
+    zeros = np.zeros((states.shape[0], 2))
+    tau = np.column_stack([np.append(forces, forces[-1:]), zeros[:, 0]])
+    return Dataset(time=period * np.arange(states.shape[0]), q=states[:, :2], qd=states[:, 2:],
+                   qdd=np.gradient(states[:, 2:], period, axis=0), tau=tau, motor_current=zeros,
+                   commanded_current=zeros, position_error=zeros, velocity_error=zeros,
+                   friction_torque=zeros, metadata={"robot": "cartpole", "period": period,
+                                                    **(metadata or {})})
+
+
+def dataset_trial(dataset: Dataset) -> Trial:
+    """The measured states (T+1, 4) and forces (T,) [N] of a dataset from `trial_dataset`."""
+    if dataset.num_joints != 2:
+        raise ValueError(f"dataset: expected a cart-pole dataset of 2 joints, got {dataset.num_joints}")
+    return Trial(states=np.hstack([dataset.q, dataset.qd]), forces=dataset.tau[:-1, 0].copy())
 
 
 def _held_samples(values: np.ndarray, period: float) -> PiecewisePolynomial:

@@ -1,0 +1,82 @@
+"""Recorded data through a block: a `DatasetReplay` wired to any LeafSystem's inputs.
+
+```
+DatasetReplay(dataset) ─ q, qd, qdd, state, motor_current, … ─ block ─ every output ─ loggers
+```
+
+`replay_dataset` is the analysis path of the design: the block that ran in simulation
+(CollisionMonitor, GPInverseDynamicsFeedforward, MCPilcoPolicy, …) runs again, unchanged,
+on the signals of a recorded ``.npz`` dataset, and its outputs come back as arrays, one
+row a sample. The ``*_INPUTS`` mappings name the usual wiring.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder, LeafSystem, PortDataType
+from pydrake.systems.primitives import LogVectorOutput
+
+from robogp.models.datasets import Dataset
+from robogp.systems.dataset_replay import DatasetReplay
+
+# block input port → DatasetReplay output port
+COLLISION_MONITOR_INPUTS = {"joint_position": "q", "joint_velocity": "qd",
+                            "joint_acceleration": "qdd", "position_error": "position_error",
+                            "velocity_error": "velocity_error",
+                            "commanded_current": "commanded_current",
+                            "motor_current": "motor_current"}
+FEEDFORWARD_INPUTS = {"desired_state": "state", "desired_acceleration": "qdd"}
+POLICY_INPUTS = {"state": "state"}
+
+
+def replay_dataset(dataset: Dataset, block: LeafSystem, connections: dict[str, str]
+                   ) -> tuple[dict[str, np.ndarray], float]:
+    """Runs `block` on the recorded signals of `dataset`.
+
+    connections: block input port name → DatasetReplay output port name (``q``, ``qd``,
+    ``qdd``, ``tau``, ``motor_current``, ``commanded_current``, ``position_error``,
+    ``velocity_error``, ``state``, ``valid``); inputs not named stay unconnected.
+    The block's periodic updates should fall at the sample times (its period the
+    dataset's, as in the simulation that recorded it). Returns every vector output of
+    the block after its update at each sample time, name → (T, size), in the block's
+    units, and the wall time of the simulation [s]. Bad port names raise ValueError.
+    """
+    if not isinstance(dataset, Dataset):
+        raise ValueError(f"dataset: expected a robogp.models.datasets.Dataset, "
+                         f"got {type(dataset).__name__}")
+    if dataset.num_samples < 2:
+        raise ValueError(f"dataset: expected at least 2 samples, got {dataset.num_samples}")
+    builder = DiagramBuilder()
+    replay = builder.AddSystem(DatasetReplay(dataset))
+    builder.AddSystem(block)
+    for input_name, output_name in connections.items():
+        for system, name, kind in ((block, input_name, "input"), (replay, output_name, "output")):
+            has = system.HasInputPort(name) if kind == "input" else system.HasOutputPort(name)
+            if not has:
+                ports = (system.get_input_port(k) if kind == "input" else system.get_output_port(k)
+                         for k in range(system.num_input_ports() if kind == "input"
+                                        else system.num_output_ports()))
+                raise ValueError(f"connections: {system.get_name() or type(system).__name__} has "
+                                 f"no {kind} port {name!r}; expected one of "
+                                 f"{[port.get_name() for port in ports]}")
+        builder.Connect(replay.GetOutputPort(output_name), block.GetInputPort(input_name))
+    period = float(np.median(np.diff(dataset.time)))
+    outputs = [block.get_output_port(k) for k in range(block.num_output_ports())]
+    loggers = {port.get_name(): LogVectorOutput(port, builder, period) for port in outputs
+               if port.get_data_type() == PortDataType.kVectorValued}
+    simulator = Simulator(builder.Build())
+    simulator.get_mutable_context().SetTime(float(dataset.time[0]))
+    simulator.Initialize()
+    start = time.perf_counter()
+    simulator.AdvanceTo(float(dataset.time[-1]) + 1.5 * period)
+    wall = time.perf_counter() - start
+    context = simulator.get_context()
+    result = {}
+    for name, logger in loggers.items():      # a log at t shows the state before the update at t
+        log = logger.FindLog(context)
+        rows = np.searchsorted(log.sample_times(), dataset.time + 0.5 * period)
+        result[name] = log.data().T[rows]
+    return result, wall
