@@ -1,0 +1,26 @@
+"""The README's examples run as written."""
+
+import re
+import runpy
+from pathlib import Path
+
+README = Path(__file__).resolve().parent.parent / "README.md"
+
+
+def readme_python_block(heading: str) -> str:
+    """The first ```python block under the `## heading` section of the README."""
+    section = README.read_text().split(f"## {heading}\n", 1)
+    assert len(section) == 2, f"README has no section '## {heading}'"
+    match = re.search(r"```python\n(.*?)```", section[1].split("\n## ", 1)[0], re.S)
+    assert match, f"README section '{heading}' has no python block"
+    return match.group(1)
+
+
+def test_diagram_example_tracks_with_the_learned_feedforward(tmp_path, capsys):
+    script = tmp_path / "example.py"
+    script.write_text(readme_python_block("A diagram in 30 lines"))
+    namespace = runpy.run_path(str(script))
+    rmse = namespace["rmse"]
+    assert rmse.shape == (4,)
+    assert (rmse < [0.03, 0.03, 0.005, 0.03]).all()          # PD alone: 0.05, 0.07, 0.025 m, 0.036
+    assert "tracking RMSE" in capsys.readouterr().out
