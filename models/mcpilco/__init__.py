@@ -8,11 +8,12 @@ from robogp.models.mcpilco.cost import TrialMetrics, expected_cost, swing_up_cos
 from robogp.models.mcpilco.dynamics import SpeedIntegrationModel, model_inputs
 from robogp.models.mcpilco.optimise import (OptimisationLog, RolloutSetup, estimate_cost,
                                             optimise_policy, time_optimisation_step)
-from robogp.models.mcpilco.policy import RBFPolicy, policy_features
+from robogp.models.mcpilco.policy import (RBFPolicy, policy_features, pretrained_policy_path,
+                                          read_policy_metadata)
 from robogp.models.mcpilco.rollout import initial_particles, rollout
 
 __all__ = ["MCPilcoConfig", "MCPilcoResult", "Trial", "exploration_forces", "latest_checkpoint", "load_checkpoint",
            "run_mcpilco", "TrialMetrics", "expected_cost", "swing_up_cost", "trial_metrics",
            "SpeedIntegrationModel", "model_inputs", "OptimisationLog", "RolloutSetup",
            "estimate_cost", "optimise_policy", "time_optimisation_step", "RBFPolicy",
-           "policy_features", "initial_particles", "rollout"]
+           "policy_features", "pretrained_policy_path", "read_policy_metadata", "initial_particles", "rollout"]

@@ -7,6 +7,10 @@ States are [q1, q2, q̇1, q̇2] in m, rad, m/s, rad/s; the force is in N.
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+from typing import Any
+
 import numpy as np
 import torch
 from torch import nn
@@ -14,6 +18,8 @@ from torch import nn
 from robogp.models.arrays import DEFAULT_DTYPE
 
 STATE_DIM = 4
+POLICY_FORMAT = 1
+PRETRAINED_DIRECTORY = Path(__file__).resolve().parent / "pretrained"
 # Half-widths of the box the centres start in, per feature [m, m/s, rad/s, 1, 1], about
 # the range a trial of random forces visits; the initial lengthscales are half of them, so
 # the initial policy varies over the state space. Weights of std 1 give initial forces of a
@@ -85,3 +91,48 @@ class RBFPolicy(nn.Module):
             raise ValueError(f"state: expected finite values, got {x.tolist()}")
         with torch.no_grad():
             return float(self(torch.as_tensor(x, dtype=DEFAULT_DTYPE, device=self.weights.device)))
+
+    def save(self, path: str | Path, metadata: dict[str, Any] | None = None) -> Path:
+        """Writes the parameters to `path` (a ``.pt`` of tensors) and, beside it, ``.json``
+        metadata: format, units, force_limit [N] and `metadata` (e.g. where the policy came
+        from). Returns the ``.json`` path. `RBFPolicy.load` reads both back."""
+        path = Path(path)
+        meta = {"format": POLICY_FORMAT, "units": self.units, "force_limit": self.force_limit,
+                **(metadata or {})}
+        torch.save({name: value.detach().cpu() for name, value in self.state_dict().items()}, path)
+        meta_path = path.with_suffix(".json")
+        meta_path.write_text(json.dumps(meta, indent=2) + "\n")
+        return meta_path
+
+    @classmethod
+    def load(cls, path: str | Path, device: torch.device | str | None = None) -> "RBFPolicy":
+        """The policy `save` wrote to `path` (tensors read with weights_only=True)."""
+        path = Path(path)
+        meta = read_policy_metadata(path)
+        policy = cls(meta["units"], meta["force_limit"])
+        policy.load_state_dict(torch.load(path, weights_only=True, map_location="cpu"))
+        return policy.to(device) if device is not None else policy
+
+
+def read_policy_metadata(path: str | Path) -> dict[str, Any]:
+    """The JSON metadata written by `RBFPolicy.save` beside the ``.pt`` file `path`."""
+    path = Path(path)
+    meta_path = path.with_suffix(".json")
+    for required in (path, meta_path):
+        if not required.is_file():
+            raise FileNotFoundError(f"policy: expected {required} (written by RBFPolicy.save), "
+                                    f"it does not exist")
+    meta = json.loads(meta_path.read_text())
+    if meta.get("format") != POLICY_FORMAT:
+        raise ValueError(f"{meta_path}: expected policy format {POLICY_FORMAT}, "
+                         f"got {meta.get('format')!r}")
+    return meta
+
+
+def pretrained_policy_path(name: str = "cartpole_swingup") -> Path:
+    """The ``.pt`` of a policy shipped with robogp (``pretrained/NAME.pt`` + ``.json``)."""
+    path = PRETRAINED_DIRECTORY / f"{name}.pt"
+    if not path.is_file():
+        shipped = sorted(p.stem for p in PRETRAINED_DIRECTORY.glob("*.pt"))
+        raise ValueError(f"name: expected one of the shipped policies {shipped}, got {name!r}")
+    return path
