@@ -17,7 +17,6 @@ import time
 import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem, PortDataType
-from pydrake.systems.primitives import LogVectorOutput
 
 from robogp.models.datasets import Dataset
 from robogp.systems.dataset_replay import DatasetReplay
@@ -64,19 +63,18 @@ def replay_dataset(dataset: Dataset, block: LeafSystem, connections: dict[str, s
                                  f"{[port.get_name() for port in ports]}")
         builder.Connect(replay.GetOutputPort(output_name), block.GetInputPort(input_name))
     period = float(np.median(np.diff(dataset.time)))
-    outputs = [block.get_output_port(k) for k in range(block.num_output_ports())]
-    loggers = {port.get_name(): LogVectorOutput(port, builder, period) for port in outputs
-               if port.get_data_type() == PortDataType.kVectorValued}
+    outputs = [block.get_output_port(k) for k in range(block.num_output_ports())
+               if block.get_output_port(k).get_data_type() == PortDataType.kVectorValued]
     simulator = Simulator(builder.Build())
     simulator.get_mutable_context().SetTime(float(dataset.time[0]))
     simulator.Initialize()
+    block_context = block.GetMyContextFromRoot(simulator.get_context())
+    rows = {port.get_name(): [] for port in outputs}
     start = time.perf_counter()
-    simulator.AdvanceTo(float(dataset.time[-1]) + 1.5 * period)
+    for t in dataset.time:            # half a period after the update at t, whatever the round-off
+        simulator.AdvanceTo(float(t) + 0.5 * period)
+        for port in outputs:
+            rows[port.get_name()].append(np.array(port.Eval(block_context)))
     wall = time.perf_counter() - start
-    context = simulator.get_context()
-    result = {}
-    for name, logger in loggers.items():      # a log at t shows the state before the update at t
-        log = logger.FindLog(context)
-        rows = np.searchsorted(log.sample_times(), dataset.time + 0.5 * period)
-        result[name] = log.data().T[rows]
+    result = {name: np.array(values) for name, values in rows.items()}
     return result, wall

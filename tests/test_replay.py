@@ -18,7 +18,7 @@ from robogp.systems.mc_pilco_policy import MCPilcoPolicy
 @pytest.fixture(scope="module")
 def policy_trial():
     policy = RBFPolicy(20, 10.0, seed=3)
-    config = CartPoleTrialConfig(duration=1.5, seed=5)
+    config = CartPoleTrialConfig(duration=3.0, seed=5)     # 31 samples: median Δt = 0.1 + 6e-17 s
     return policy, config, run_cartpole_trial(config, policy)
 
 
