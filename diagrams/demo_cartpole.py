@@ -19,7 +19,7 @@ States are [q1, q2, q̇1, q̇2] [m, rad, m/s, rad/s] (q2 = 0 hanging, ±π uprig
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import matplotlib
@@ -29,10 +29,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from pydrake.geometry import Meshcat  # noqa: E402
 
+from robogp.diagrams.mcpilco_bench import system_for  # noqa: E402
 from robogp.diagrams.mcpilco_cartpole import CartPoleTrialConfig, run_cartpole_trial  # noqa: E402
 from robogp.models.checks import check_seed  # noqa: E402
-from robogp.models.mcpilco import (RBFPolicy, Trial, load_checkpoint, pretrained_policy_path,  # noqa: E402
-                                   read_policy_metadata, trial_metrics)
+from robogp.models.mcpilco import (MCPilcoConfig, RBFPolicy, Trial, load_checkpoint,  # noqa: E402
+                                   pretrained_policy_path, read_policy_metadata, run_mcpilco,
+                                   trial_metrics)
 from robogp.models.mcpilco.cost import HOLD_TIME, UPRIGHT_TOLERANCE, upright_error  # noqa: E402
 
 FIGURE_NAME = "cartpole_swingup.png"
@@ -51,7 +53,10 @@ class CartPoleDemoConfig:
     each run [s], longer than the 3 s the policy was trained on, so that "stays up" is
     seen; period: the policy's sample time [s]; measurement_noise_std: of the noise on
     each measured state [m, rad, m/s, rad/s]; policy: a shipped policy's name
-    (``pretrained/NAME.pt``) or the path of a ``.pt`` written by `RBFPolicy.save`; seed.
+    (``pretrained/NAME.pt``) or the path of a ``.pt`` written by `RBFPolicy.save`; train:
+    instead, learn a policy here from scratch with MC-PILCO (`run_mcpilco` on the bench's
+    Drake cart-pole; minutes with the default `learner`, outside the quick budget);
+    learner: its config (period and seed replaced by this config's); seed.
     """
 
     quick: bool = False
@@ -60,6 +65,8 @@ class CartPoleDemoConfig:
     period: float = 0.1
     measurement_noise_std: float = 0.01
     policy: str = "cartpole_swingup"
+    train: bool = False
+    learner: MCPilcoConfig = field(default_factory=MCPilcoConfig)
     seed: int = 0
 
     def run_plan(self) -> tuple[int, float]:
@@ -80,8 +87,7 @@ def run_cartpole_demo(config: CartPoleDemoConfig, out: Path, meshcat: bool = Tru
     start = time.perf_counter()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    path = _policy_path(config.policy)
-    policy = RBFPolicy.load(path)
+    policy, source = train_policy(config) if config.train else load_policy(config.policy)
     runs, duration = config.run_plan()
     viewer = Meshcat() if meshcat else None
     trials = simulate_swing_ups(policy, runs, duration, config, viewer)
@@ -90,8 +96,28 @@ def run_cartpole_demo(config: CartPoleDemoConfig, out: Path, meshcat: bool = Tru
     plot_swing_ups(trials, config.period, out / FIGURE_NAME)
     summary = summarise_swing_ups(trials, config.period)
     return {**summary, "wall_time_s": time.perf_counter() - start,
-            "policy": read_policy_metadata(path).get("source", {"path": str(path)}),
+            "policy": source,
             "config": asdict(config), "figures": [FIGURE_NAME], "html": HTML_NAME if meshcat else None}
+
+
+def load_policy(policy: str) -> tuple[RBFPolicy, dict]:
+    """The policy named `policy` (a shipped name or a ``.pt`` path) and its recorded source."""
+    path = _policy_path(policy)
+    return RBFPolicy.load(path), read_policy_metadata(path).get("source", {"path": str(path)})
+
+
+def train_policy(config: CartPoleDemoConfig) -> tuple[RBFPolicy, dict]:
+    """A policy learned from scratch by MC-PILCO (config.learner, seed config.seed) on the
+    Drake cart-pole, and its source: the trial count and the metrics of its last trial."""
+    learner = replace(config.learner, period=config.period, seed=config.seed)
+    system = CartPoleTrialConfig(measurement_noise_std=config.measurement_noise_std)
+    result = run_mcpilco(learner, system_for(learner, system))
+    trial = len(result.trials) - 1
+    return result.policy, {"trained": True, "learner_seed": learner.seed, "trial": trial,
+                           "experience_s": trial * learner.trial_duration,
+                           "trial_metrics": asdict(trial_metrics(result.trials[-1].true_states,
+                                                                 learner.period)),
+                           "learner_config": asdict(learner)}
 
 
 def simulate_swing_ups(policy: RBFPolicy, runs: int, duration: float, config: CartPoleDemoConfig,
@@ -220,5 +246,8 @@ def _check_config(config: CartPoleDemoConfig) -> None:
     if not duration >= HOLD_TIME + config.period:
         raise ValueError(f"config.duration: expected ≥ {HOLD_TIME + config.period:g} s (the last "
                          f"{HOLD_TIME:g} s decide success), got {duration}")
+    if config.train and not isinstance(config.learner, MCPilcoConfig):
+        raise ValueError(f"config.learner: expected an MCPilcoConfig to train with, "
+                         f"got {type(config.learner).__name__}")
     if not config.measurement_noise_std >= 0:
         raise ValueError(f"config.measurement_noise_std: expected ≥ 0, got {config.measurement_noise_std}")

@@ -22,6 +22,8 @@ from robogp.models.robots import CARTPOLE_FORCE_LIMIT
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 ROOT = Path(__file__).resolve().parents[1]
+TINY_LEARNER = MCPilcoConfig(trial_duration=1.0, trials=1, particles=5, policy_units=6, gp_max_iter=10,
+                             steps=2, mpk_degree=1, seed=2)
 
 
 def meshcat_commands(html: str) -> list[bytes]:
@@ -84,10 +86,18 @@ def test_the_shipped_policy_is_package_data_and_records_its_source():
         assert any(fnmatch.fnmatch(relative, pattern) for pattern in patterns)
 
 
+def test_with_train_the_demo_runs_a_policy_it_learned_itself(tmp_path):
+    config = CartPoleDemoConfig(runs=1, duration=2.0, train=True, learner=TINY_LEARNER, seed=6)
+    result = run_cartpole_demo(config, tmp_path, meshcat=False)
+    source = result["policy"]
+    assert source["trained"] and source["trial"] == TINY_LEARNER.trials == 1
+    assert source["learner_config"]["seed"] == 6 and source["learner_config"]["policy_units"] == 6
+    assert len(result["runs"]) == 1 and result["max_force_n"] <= CARTPOLE_FORCE_LIMIT
+    assert (tmp_path / FIGURE_NAME).is_file()
+
+
 def test_export_refuses_a_checkpoint_whose_policy_does_not_swing_up(tmp_path):
-    tiny = MCPilcoConfig(trial_duration=1.0, trials=1, particles=5, policy_units=6, gp_max_iter=10,
-                         steps=2, mpk_degree=1, seed=2)
-    run_mcpilco(tiny, system_for(tiny, CartPoleTrialConfig()), tmp_path / "run")
+    run_mcpilco(TINY_LEARNER, system_for(TINY_LEARNER, CartPoleTrialConfig()), tmp_path / "run")
     with pytest.raises(ValueError, match="swings up and stays up"):
         export_policy(tmp_path / "run" / "trial_01.pt", tmp_path / "policy.pt", runs=1, duration=2.0)
     with pytest.raises(ValueError, match="policy trial"):
@@ -98,7 +108,8 @@ def test_export_refuses_a_checkpoint_whose_policy_does_not_swing_up(tmp_path):
 @pytest.mark.parametrize("change, message", [
     ({"runs": 0}, "config.runs"), ({"duration": 0.5}, "config.duration"),
     ({"period": 0.0}, "config.period"), ({"measurement_noise_std": -0.1}, "measurement_noise_std"),
-    ({"policy": "no_such_policy"}, "shipped policies"), ({"seed": 1.5}, "seed")])
+    ({"policy": "no_such_policy"}, "shipped policies"), ({"seed": 1.5}, "seed"),
+    ({"train": True, "learner": {"trials": 1}}, "config.learner")])
 def test_a_bad_config_is_a_clear_value_error(tmp_path, change, message):
     with pytest.raises(ValueError, match=message):
         run_cartpole_demo(CartPoleDemoConfig(**change), tmp_path, meshcat=False)
