@@ -159,7 +159,7 @@ def summarise_swing_ups(trials: list[Trial], period: float) -> dict:
     times = [r["swing_up_time_s"] for r in runs if r["success"]]
     return {"success": all(r["success"] for r in runs), "successes": sum(r["success"] for r in runs),
             "swing_up_time_s": float(np.mean(times)) if times else None,
-            "swing_up_time_s_max": max(times) if times else None,
+            "swing_up_time_s_max": float(max(times)) if times else None,
             "final_cart_distance_m": max(r["final_cart_distance_m"] for r in runs),
             "max_force_n": max(r["max_force_n"] for r in runs), "runs": runs}
 
