@@ -7,8 +7,9 @@ cart-pole ─ state + measurement noise ─ MCPilcoPolicy (0.1 s, ZOH) ─ force
 
 `run_cartpole_demo` runs the policy from a few seeded initial states x0 ~ N(0, 0.1²)
 (PILCO's), measures each swing-up and writes ``cartpole_swingup.png`` (q1, q2 and the
-force against time) and ``cartpole_demo.html`` (a Meshcat recording of the first run).
-`export_policy` made the shipped policy from a bench checkpoint:
+force against time) and ``cartpole_demo.html`` (a Meshcat recording of the first run);
+with ``train=True`` it runs a policy that MC-PILCO learns there instead. `export_policy`
+made the shipped policy from a bench checkpoint:
 
     export_policy("benchmarks/mcpilco_checkpoints/seed000/trial_04.pt",
                   "models/mcpilco/pretrained/cartpole_swingup.pt")
@@ -95,9 +96,9 @@ def run_cartpole_demo(config: CartPoleDemoConfig, out: Path, meshcat: bool = Tru
         (out / HTML_NAME).write_text(viewer.StaticHtml())
     plot_swing_ups(trials, config.period, out / FIGURE_NAME)
     summary = summarise_swing_ups(trials, config.period)
-    return {**summary, "wall_time_s": time.perf_counter() - start,
-            "policy": source,
-            "config": asdict(config), "figures": [FIGURE_NAME], "html": HTML_NAME if meshcat else None}
+    return {**summary, "wall_time_s": time.perf_counter() - start, "policy": source,
+            "config": asdict(config), "figures": [FIGURE_NAME],
+            "html": HTML_NAME if meshcat else None}
 
 
 def load_policy(policy: str) -> tuple[RBFPolicy, dict]:
