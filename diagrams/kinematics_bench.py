@@ -158,7 +158,7 @@ def ur10_experiments(config: KinematicsBenchConfig, out, resume: bool = False, w
         elapsed = time.perf_counter() - start
         ok = s.identified and (s.marker_sequence, s.joint_types, s.joint_signals) == UR10_TRUTH
         curve.append({"samples": count, "correct": bool(ok), "reason": s.reason, "identify_s": elapsed,
-                      "f_r": _residual_summary(s)})
+                      "f_r": residual_summary(s)})
         if ok and structure is None:
             samples_to_correct, identify_s, structure = count, elapsed, s
     result = {"curve": curve, "samples_to_correct": samples_to_correct, "identify_s": identify_s,
@@ -203,7 +203,7 @@ def render_train_set(config: KinematicsBenchConfig, out, resume: bool, workers: 
     return np.concatenate([np.load(run.args["path"]) for run in runs])
 
 
-def _residual_summary(s) -> dict:
+def residual_summary(s) -> dict:
     """f_r (2.18) [m] of the tested triplets, connected (class 1) and not (class 2); on the
     UR10 marker m sits on link m and joint k joins links k and k + 1."""
     classes = {"class1": [], "class2": []}
