@@ -96,7 +96,7 @@ class StructureIdentifier(LeafSystem):
             return
         structure = identify_structure(poses, q, *self._xi, seed=self._seed)
         previous = context.get_abstract_state(self._estimate).get_value()
-        same = previous.structure is not None and previous.structure == structure
+        same = previous.structure is not None and _chain(previous.structure) == _chain(structure)
         streak = previous.streak + 1 if structure.identified and same else int(structure.identified)
         estimate = StructureEstimate(structure, streak >= self._stable, len(q), streak)
         state.get_mutable_abstract_state(self._estimate).set_value(estimate)
@@ -108,3 +108,8 @@ class StructureIdentifier(LeafSystem):
         seen = np.flatnonzero(np.isfinite(poses[:, last, 0, 0]))
         rows = np.random.default_rng(self._seed).permutation(seen)[: self._fk_samples]
         return GPForwardKinematics(structure, seed=self._seed).fit(q[rows], poses[rows, last])
+
+
+def _chain(structure: KinematicStructure) -> tuple:
+    """What identifications must agree on to converge: the chain, not the sample count."""
+    return structure.identified, structure.marker_sequence, structure.joint_types, structure.joint_signals

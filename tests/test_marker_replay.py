@@ -59,3 +59,24 @@ def test_bad_recordings_are_refused(recording):
         MarkerReplay(time[::-1], q, poses, UR10_MARKER_IDS)
     with pytest.raises(ValueError, match="marker_poses"):
         MarkerReplay(time, q, poses[:, :3], UR10_MARKER_IDS)
+
+
+def test_identifications_on_growing_recordings_converge_and_train_the_forward_kinematics(recording):
+    time, q, poses = recording
+    builder = DiagramBuilder()
+    replay = builder.AddSystem(MarkerReplay(time, q, poses, UR10_MARKER_IDS))
+    identifier = builder.AddSystem(StructureIdentifier(UR10_MARKER_IDS, q.shape[1], PERIOD, 100.0, fk_samples=30))
+    builder.Connect(replay.GetOutputPort("marker_observations"), identifier.GetInputPort("marker_poses"))
+    builder.Connect(replay.GetOutputPort("joint_position"), identifier.GetInputPort("joint_position"))
+    simulator = Simulator(builder.Build())
+    context = identifier.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    estimates = []
+    for count in (40, 60):
+        simulator.AdvanceTo(time[count - 1] + 1.5 * PERIOD)
+        estimates.append(identifier.identify_now(context))
+    assert [e.num_samples for e in estimates] == [40, 60]
+    assert [e.converged for e in estimates] == [False, True]
+    fk = identifier.GetOutputPort("forward_kinematics").Eval(context)
+    last = fk.structure.marker_sequence[-1]
+    error = fk.predict(q[:5])[:, :3, 3] - poses[:5, last, :3, 3]
+    assert np.abs(error[np.isfinite(error)]).max() < 0.01          # [m]
