@@ -193,37 +193,45 @@ def scenario_config(seed: int = 0) -> UR10Config:
 
 def simulate_with_pushes(trajectory, pushes: list[Push], duration: float, *,
                          config: UR10Config | None = None, current_noise_std: float = 0.0,
-                         seed: int = 0) -> tuple[Dataset, float]:
+                         seed: int = 0, feedforward=None) -> tuple[Dataset, float]:
     """Simulates the UR10 on `trajectory` for `duration` [s] with `pushes`; returns the
     logged Dataset (measured current = drive current + N(0, current_noise_std²) [A]) and
-    the wall time of the simulation [s]."""
+    the wall time of the simulation [s]. feedforward: a torque block added to the
+    controller's (see `make_ur10_diagram`)."""
     config = replace(config or scenario_config(seed), duration=duration)
-    diagram, plant, handles = make_ur10_diagram(config, trajectory=trajectory)
+    diagram, plant, handles = make_ur10_diagram(config, trajectory=trajectory, feedforward=feedforward)
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
     _set_initial_state(plant, handles, context)
     ResetIntegratorFromFlags(simulator, "explicit_euler", plant.time_step())
-    plant_context = plant.GetMyMutableContextFromRoot(context)
-    port = plant.get_applied_spatial_force_input_port()
-    port.FixValue(plant_context, [])
     start = time.perf_counter()
-    for push in sorted(pushes, key=lambda p: p.start):
-        if push.start >= duration:
-            break
-        simulator.AdvanceTo(push.start)
-        body = plant.GetBodyByName(push.body)
-        step = config.log_period
-        for t in np.arange(push.start, min(push.end, duration), step):
-            port.FixValue(plant_context, [_spatial_force(body, push.point, push.force(t + 0.5 * step))])
-            simulator.AdvanceTo(min(t + step, duration))
-        port.FixValue(plant_context, [])
-    simulator.AdvanceTo(duration)
+    advance_with_pushes(simulator, plant, pushes, duration, config.log_period)
     wall = time.perf_counter() - start
     metadata = {"config": asdict(config), "pushes": [asdict(p) for p in pushes],
                 "current_noise_std": current_noise_std, "seed": seed}
     data = _dataset(plant, handles, context, duration, metadata)
     noise = np.random.default_rng([check_seed(seed), 3]).standard_normal(data.motor_current.shape)
     return replace(data, motor_current=data.motor_current + current_noise_std * noise), wall
+
+
+def advance_with_pushes(simulator: Simulator, plant: MultibodyPlant, pushes: list[Push],
+                        until: float, step: float) -> None:
+    """Advances `simulator` to time `until` [s] with the `pushes` that start before it on
+    `plant`'s applied-spatial-force input, the force updated every `step` [s] during a
+    push (held at its mid-step value) and no force otherwise."""
+    plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    port = plant.get_applied_spatial_force_input_port()
+    port.FixValue(plant_context, [])
+    for push in sorted(pushes, key=lambda p: p.start):
+        if push.start >= until:
+            break
+        simulator.AdvanceTo(push.start)
+        body = plant.GetBodyByName(push.body)
+        for t in np.arange(push.start, min(push.end, until), step):
+            port.FixValue(plant_context, [_spatial_force(body, push.point, push.force(t + 0.5 * step))])
+            simulator.AdvanceTo(min(t + step, until))
+        port.FixValue(plant_context, [])
+    simulator.AdvanceTo(until)
 
 
 def _spatial_force(body, point, force: np.ndarray) -> ExternallyAppliedSpatialForce:

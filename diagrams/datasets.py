@@ -16,11 +16,13 @@ from robogp.models.checks import check_seed
 
 def generate_dataset(robot: str, duration: float, seed: int, *,
                      config: RobotDiagramConfig | None = None, path: Path | None = None,
-                     torque_noise_std: float = 0.0, current_noise_std: float = 0.0) -> Dataset:
+                     torque_noise_std: float = 0.0, current_noise_std: float = 0.0,
+                     trajectory=None) -> Dataset:
     """Simulates `robot` for `duration` [s] on the trajectory drawn from `seed`.
 
     config: the robot's config (default: its defaults); its seed and duration are replaced
-    by the arguments. Gaussian noise of torque_noise_std [N·m] on tau and current_noise_std
+    by the arguments; `trajectory` (joint positions [rad] with `evaluate` and `num_joints`)
+    replaces the one the config draws from the seed. Gaussian noise of torque_noise_std [N·m] on tau and current_noise_std
     [A] on the motor current is added after the simulation (σ = 0.01 N·m in §3.4), from
     its own stream of the same seed. With `path`, also writes the dataset there (npz).
     One sample every config.log_period, t < duration.
@@ -32,7 +34,7 @@ def generate_dataset(robot: str, duration: float, seed: int, *,
         raise ValueError(f"noise: expected standard deviations ≥ 0, got "
                          f"{torque_noise_std} N·m and {current_noise_std} A")
     config = replace(config or robot_config(robot), seed=seed, duration=duration)
-    diagram, plant, handles = make_robot_diagram(robot, config)
+    diagram, plant, handles = make_robot_diagram(robot, config, trajectory=trajectory)
     metadata = {
         "robot": robot, "seed": seed, "duration": duration, "config": asdict(config),
         "drive": asdict(handles.drive),

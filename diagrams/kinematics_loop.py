@@ -67,6 +67,8 @@ class KinematicsLoopConfig:
     rotation_noise: float = 0.01
     camera_period: float = 0.25
     identify_period: float = 20.0
+    xi_t: float = 0.02
+    xi_o: float = 0.1
     fk_samples: int = 100
     controller_period: float = 0.05
     step: float = 0.05
@@ -107,7 +109,7 @@ def make_kinematics_loop_diagram(config: KinematicsLoopConfig) -> KinematicsLoop
 
     waypoints = random_waypoints(UR10_WORKSPACE_CENTER, config.waypoint_span, config.waypoints, config.seed)
     trajectory = waypoint_trajectory(waypoints, max_joint_speed=config.max_joint_speed)
-    reference = builder.AddSystem(TrajectorySource(_desired_state(trajectory)))
+    reference = builder.AddSystem(TrajectorySource(desired_state_polynomial(trajectory)))
     switch = builder.AddSystem(PortSwitch(2 * n))
     switch.DeclareInputPort("waypoints")
     switch.DeclareInputPort("controller")
@@ -120,16 +122,8 @@ def make_kinematics_loop_diagram(config: KinematicsLoopConfig) -> KinematicsLoop
     split = builder.AddSystem(Demultiplexer([n, n]))
     builder.Connect(plant.get_state_output_port(), split.get_input_port())
 
-    camera = _add_camera(builder, plant, scene_graph, config)
-    identifier = builder.AddSystem(StructureIdentifier(UR10_MARKER_IDS, n, config.camera_period,
-                                                       config.identify_period, fk_samples=config.fk_samples,
-                                                       seed=config.seed))
-    builder.Connect(camera.get_output_port(), identifier.GetInputPort("marker_poses"))
-    builder.Connect(split.get_output_port(0), identifier.GetInputPort("joint_position"))
-    controller = builder.AddSystem(GPKinematicController(n, config.controller_period,
-                                                         ControllerConfig(step=config.step)))
-    builder.Connect(identifier.GetOutputPort("forward_kinematics"), controller.GetInputPort("forward_kinematics"))
-    builder.Connect(split.get_output_port(0), controller.GetInputPort("joint_position"))
+    camera, identifier, controller = add_kinematic_learning(builder, plant, scene_graph,
+                                                            split.get_output_port(0), config)
     to_state = builder.AddSystem(MatrixGain(np.vstack([np.eye(n), np.zeros((n, n))])))
     builder.Connect(controller.GetOutputPort("q_des"), to_state.get_input_port())
     builder.Connect(to_state.get_output_port(), switch.get_input_port(2))
@@ -138,6 +132,25 @@ def make_kinematics_loop_diagram(config: KinematicsLoopConfig) -> KinematicsLoop
     diagram = builder.Build()
     diagram.set_name("ur10_kinematics_loop")
     return KinematicsLoop(diagram, plant, trajectory, camera, identifier, controller)
+
+
+def add_kinematic_learning(builder, plant: MultibodyPlant, scene_graph, joint_position,
+                           config: KinematicsLoopConfig):
+    """Camera ─ StructureIdentifier ─ GPKinematicController on `plant`'s UR10, both fed by
+    the output port `joint_position` (6) [rad]; the controller's `target_pose` input and
+    `q_des` output are left for the caller. Returns (camera, identifier, controller)."""
+    camera = _add_camera(builder, plant, scene_graph, config)
+    n = plant.num_positions()
+    identifier = builder.AddSystem(StructureIdentifier(UR10_MARKER_IDS, n, config.camera_period,
+                                                       config.identify_period, config.xi_t, config.xi_o,
+                                                       fk_samples=config.fk_samples, seed=config.seed))
+    builder.Connect(camera.get_output_port(), identifier.GetInputPort("marker_poses"))
+    builder.Connect(joint_position, identifier.GetInputPort("joint_position"))
+    controller = builder.AddSystem(GPKinematicController(n, config.controller_period,
+                                                         ControllerConfig(step=config.step)))
+    builder.Connect(identifier.GetOutputPort("forward_kinematics"), controller.GetInputPort("forward_kinematics"))
+    builder.Connect(joint_position, controller.GetInputPort("joint_position"))
+    return camera, identifier, controller
 
 
 def _add_camera(builder, plant, scene_graph, config: KinematicsLoopConfig):
@@ -155,7 +168,7 @@ def _add_camera(builder, plant, scene_graph, config: KinematicsLoopConfig):
     return camera
 
 
-def _desired_state(trajectory) -> PiecewisePolynomial:
+def desired_state_polynomial(trajectory) -> PiecewisePolynomial:
     """[q; q̇] of the way-point trajectory as a cubic Hermite on 10 ms knots, held at the end."""
     times = np.arange(0.0, trajectory.duration + 0.02, 0.01)
     q, qd, qdd = trajectory.evaluate(times)
@@ -165,12 +178,17 @@ def _desired_state(trajectory) -> PiecewisePolynomial:
 def target_poses(loop: KinematicsLoop, config: KinematicsLoopConfig, marker: int) -> np.ndarray:
     """X_CM* (targets, 4, 4) [m]: the pose of `marker` at random configurations of the way-point region."""
     q = random_waypoints(UR10_WORKSPACE_CENTER, config.waypoint_span, config.targets, config.seed + 1)
-    context = loop.plant.CreateDefaultContext()
+    return marker_poses_at(loop.plant, q, marker)
+
+
+def marker_poses_at(plant: MultibodyPlant, q, marker: int) -> np.ndarray:
+    """X_CM (T, 4, 4) [m]: the true pose of `marker` in the camera frame at each q (T, 6) [rad]."""
+    context = plant.CreateDefaultContext()
     X_CW = np.linalg.inv(ur10_camera_pose())
-    frame = loop.plant.GetFrameByName(f"marker_{marker}")
+    frame = plant.GetFrameByName(f"marker_{marker}")
     poses = []
-    for q_t in q:
-        loop.plant.SetPositions(context, q_t)
+    for q_t in np.atleast_2d(q):
+        plant.SetPositions(context, q_t)
         poses.append(X_CW @ frame.CalcPoseInWorld(context).GetAsMatrix4())
     return np.stack(poses)
 
@@ -211,13 +229,13 @@ def run_kinematics_loop(config: KinematicsLoopConfig) -> dict:
     runs = []
     for X_target in target_poses(loop, config, last):
         loop.diagram.GetInputPort("target_pose").FixValue(context, RigidTransform(X_target))
-        start = _pose_difference(X_CW @ frame.CalcPoseInWorld(plant_context).GetAsMatrix4(), X_target)
+        start = pose_difference(X_CW @ frame.CalcPoseInWorld(plant_context).GetAsMatrix4(), X_target)
         simulator.AdvanceTo(context.get_time() + config.settle_time)
         seen = loop.camera.get_output_port().Eval(camera_context).poses.get(UR10_MARKER_IDS[last])
         true = X_CW @ frame.CalcPoseInWorld(plant_context).GetAsMatrix4()
         runs.append({"start_error": start.tolist(),
-                     "error": _pose_difference(true if seen is None else seen, X_target).tolist(),
-                     "true_error": _pose_difference(true, X_target).tolist(), "measured_by_camera": seen is not None,
+                     "error": pose_difference(true if seen is None else seen, X_target).tolist(),
+                     "true_error": pose_difference(true, X_target).tolist(), "measured_by_camera": seen is not None,
                      "e_p": float(loop.controller.GetOutputPort("error").Eval(
                          loop.controller.GetMyContextFromRoot(context))[0])})
     errors = np.array([r["error"] for r in runs])
@@ -225,7 +243,7 @@ def run_kinematics_loop(config: KinematicsLoopConfig) -> dict:
             "true_rmse": np.sqrt(np.mean(np.array([r["true_error"] for r in runs]) ** 2, axis=0)).tolist()}
 
 
-def _pose_difference(X, X_target) -> np.ndarray:
+def pose_difference(X, X_target) -> np.ndarray:
     """[x, y, z, γ, β, α] of X minus X_target (6,) [m, rad], angles wrapped."""
     difference = pose_vector_of(X) - pose_vector_of(X_target)
     difference[3:] = wrap_angle(difference[3:])

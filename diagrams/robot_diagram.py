@@ -25,7 +25,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.controllers import InverseDynamicsController, PidController
-from pydrake.systems.framework import Diagram, DiagramBuilder, System
+from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort, System
 from pydrake.systems.primitives import (Adder, Demultiplexer, LogVectorOutput, MatrixGain,
                                         Saturation, TrajectorySource, VectorLogSink)
 from pydrake.trajectories import PiecewisePolynomial
@@ -126,44 +126,99 @@ def build_robot_diagram(spec: RobotSpec, config: RobotDiagramConfig,
     GPInverseDynamicsFeedforward on top of PD).
     """
     _check_config(config)
-    if config.friction and spec.friction is None:
-        raise ValueError(f"config.friction: {spec.name} has no friction model; expected False")
     builder = DiagramBuilder()
-    if meshcat is None:
-        plant, scene_graph = builder.AddSystem(MultibodyPlant(config.time_step)), None
-    else:
-        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, config.time_step)
-    plant.SetUseSampledOutputPorts(False)       # outputs (q̈ above all) at the present state
-    spec.add_model(plant, config)
-    joints = _actuated_joints(plant, spec)
-    drive = spec.drive if config.drive else spec.drive.without_rotor()
-    _add_drives(plant, joints, drive)
-    plant.Finalize()
-    if scene_graph is not None:
-        _exclude_self_collisions(plant, scene_graph)
-
+    plant, scene_graph, joints, drive = add_robot_plant(builder, spec, config,
+                                                        scene_graph=meshcat is not None)
     n = len(joints)
     if trajectory is None:
         trajectory = spec.make_trajectory(config, plant)
     reference = builder.AddSystem(TrajectorySource(_reference_polynomial(trajectory, n, config)))
     split = builder.AddSystem(Demultiplexer([2 * n, n]))
     builder.Connect(reference.get_output_port(), split.get_input_port())
+    control = add_joint_control(builder, plant, spec, config, joints, drive,
+                                split.get_output_port(0), split.get_output_port(1), feedforward)
+
+    def log(port):
+        return LogVectorOutput(port, builder, config.log_period)
+
+    visualizer = None
+    if meshcat is not None:
+        visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat)
+    handles = RobotHandles(
+        trajectory=trajectory, drive=drive, joint_indices=control.joint_indices,
+        trajectory_source=reference, controller=control.controller, friction=control.friction,
+        state_logger=log(plant.get_state_output_port()),
+        desired_state_logger=log(split.get_output_port(0)),
+        desired_acceleration_logger=log(split.get_output_port(1)),
+        acceleration_logger=log(plant.get_generalized_acceleration_output_port()),
+        commanded_current_logger=log(control.commanded_current),
+        motor_current_logger=log(control.motor_current),
+        friction_logger=None if control.friction is None else log(control.friction.get_output_port()),
+        scene_graph=scene_graph, visualizer=visualizer, meshcat=meshcat, feedforward=feedforward)
+    diagram = builder.Build()
+    diagram.set_name(f"{spec.name}_diagram")
+    return diagram, plant, handles
+
+
+def add_robot_plant(builder: DiagramBuilder, spec: RobotSpec, config: RobotDiagramConfig, *,
+                    scene_graph: bool) -> tuple[MultibodyPlant, SceneGraph | None, list, DriveParameters]:
+    """The robot's plant (step config.time_step [s]) in `builder`, with its drives (rotor
+    inertia and motor damping, `_add_drives`), finalised; with `scene_graph`, on a
+    SceneGraph whose self-collisions are filtered out. Returns (plant, scene graph or
+    None, the actuated joints in actuation order, the drive as simulated)."""
+    if config.friction and spec.friction is None:
+        raise ValueError(f"config.friction: {spec.name} has no friction model; expected False")
+    if scene_graph:
+        plant, graph = AddMultibodyPlantSceneGraph(builder, config.time_step)
+    else:
+        plant, graph = builder.AddSystem(MultibodyPlant(config.time_step)), None
+    plant.SetUseSampledOutputPorts(False)       # outputs (q̈ above all) at the present state
+    spec.add_model(plant, config)
+    joints = _actuated_joints(plant, spec)
+    drive = spec.drive if config.drive else spec.drive.without_rotor()
+    _add_drives(plant, joints, drive)
+    plant.Finalize()
+    if graph is not None:
+        _exclude_self_collisions(plant, graph)
+    return plant, graph, joints, drive
+
+
+@dataclass(frozen=True)
+class JointControl:
+    """The ports and blocks `add_joint_control` added: joint_state [q; q̇] (2n) [rad,
+    rad/s] of the actuated joints, commanded_current and motor_current (n) [A]."""
+
+    controller: System
+    friction: JointFriction | None
+    joint_indices: np.ndarray
+    joint_state: OutputPort
+    commanded_current: OutputPort
+    motor_current: OutputPort
+
+
+def add_joint_control(builder: DiagramBuilder, plant: MultibodyPlant, spec: RobotSpec,
+                      config: RobotDiagramConfig, joints, drive: DriveParameters,
+                      desired_state: OutputPort, desired_acceleration: OutputPort,
+                      feedforward: System | None = None) -> JointControl:
+    """The loop from the desired [q; q̇] (2n) and q̈ (n) to the plant's actuation:
+    config's controller (+ `feedforward`'s torque) ─ 1/K_eq ─ commanded current ─
+    saturation ─ motor current ─ K_eq (+ JointFriction with config.friction)."""
+    n = len(joints)
     joint_indices = np.array([joint.position_start() for joint in joints])
     selector = builder.AddSystem(MatrixGain(_state_selector(plant, joint_indices)))
     builder.Connect(plant.get_state_output_port(), selector.get_input_port())
-
     controller = _add_controller(builder, plant, spec, config, n)
     builder.Connect(selector.get_output_port(), controller.get_input_port(0))
-    builder.Connect(split.get_output_port(0), controller.get_input_port(1))
+    builder.Connect(desired_state, controller.get_input_port(1))
     if config.controller == "inverse_dynamics":
-        builder.Connect(split.get_output_port(1), controller.get_input_port(2))
+        builder.Connect(desired_acceleration, controller.get_input_port(2))
 
     k_eq = drive.current_to_torque
     to_current = builder.AddSystem(MatrixGain(np.diag(1.0 / k_eq)))
     limit = builder.AddSystem(Saturation(-drive.current_limit, drive.current_limit))
     to_torque = builder.AddSystem(MatrixGain(np.diag(k_eq)))
-    builder.Connect(_add_feedforward(builder, controller, feedforward, split, n),
-                    to_current.get_input_port())
+    builder.Connect(_add_feedforward(builder, controller, feedforward, desired_state,
+                                     desired_acceleration, n), to_current.get_input_port())
     builder.Connect(to_current.get_output_port(), limit.get_input_port())
     builder.Connect(limit.get_output_port(), to_torque.get_input_port())
     friction = None
@@ -177,36 +232,17 @@ def build_robot_diagram(spec: RobotSpec, config: RobotDiagramConfig,
         builder.Connect(total.get_output_port(), plant.get_actuation_input_port())
     else:
         builder.Connect(to_torque.get_output_port(), plant.get_actuation_input_port())
-
-    def log(port):
-        return LogVectorOutput(port, builder, config.log_period)
-
-    visualizer = None
-    if meshcat is not None:
-        visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat)
-    handles = RobotHandles(
-        trajectory=trajectory, drive=drive, joint_indices=joint_indices,
-        trajectory_source=reference, controller=controller, friction=friction,
-        state_logger=log(plant.get_state_output_port()),
-        desired_state_logger=log(split.get_output_port(0)),
-        desired_acceleration_logger=log(split.get_output_port(1)),
-        acceleration_logger=log(plant.get_generalized_acceleration_output_port()),
-        commanded_current_logger=log(to_current.get_output_port()),
-        motor_current_logger=log(limit.get_output_port()),
-        friction_logger=None if friction is None else log(friction.get_output_port()),
-        scene_graph=scene_graph, visualizer=visualizer, meshcat=meshcat, feedforward=feedforward)
-    diagram = builder.Build()
-    diagram.set_name(f"{spec.name}_diagram")
-    return diagram, plant, handles
+    return JointControl(controller, friction, joint_indices, selector.get_output_port(),
+                        to_current.get_output_port(), limit.get_output_port())
 
 
-def _add_feedforward(builder, controller, feedforward, split, n: int):
+def _add_feedforward(builder, controller, feedforward, desired_state, desired_acceleration, n: int):
     """The controller's torque port, or (with `feedforward`) its sum with the feed-forward."""
     if feedforward is None:
         return controller.get_output_port(0)
     builder.AddSystem(feedforward)
-    builder.Connect(split.get_output_port(0), feedforward.GetInputPort("desired_state"))
-    builder.Connect(split.get_output_port(1), feedforward.GetInputPort("desired_acceleration"))
+    builder.Connect(desired_state, feedforward.GetInputPort("desired_state"))
+    builder.Connect(desired_acceleration, feedforward.GetInputPort("desired_acceleration"))
     total = builder.AddSystem(Adder(2, n))
     builder.Connect(controller.get_output_port(0), total.get_input_port(0))
     builder.Connect(feedforward.get_output_port(0), total.get_input_port(1))

@@ -5,7 +5,8 @@ generalized-momentum observer that learns nothing."""
 from robogp.models.collision.detection import (Thresholds, collision_flags, detection_summary,
                                                fixed_thresholds, split_rmse, variance_thresholds)
 from robogp.models.collision.estimators import (ESTIMATORS, CurrentEstimator, FCCurrentEstimator,
-                                                PPCurrentEstimator, SPCurrentEstimator)
+                                                PPCurrentEstimator, SPCurrentEstimator,
+                                                load_current_estimator)
 from robogp.models.collision.momentum import MomentumObserver
 from robogp.models.collision.monitor import CurrentMonitor, MonitorOutput
 from robogp.models.collision.parametric import ParametricTorque
@@ -14,6 +15,6 @@ from robogp.models.collision.step import StepPredictor
 
 __all__ = ["Thresholds", "collision_flags", "detection_summary", "fixed_thresholds", "split_rmse",
            "variance_thresholds", "ESTIMATORS", "CurrentEstimator", "FCCurrentEstimator",
-           "PPCurrentEstimator", "SPCurrentEstimator", "MomentumObserver", "CurrentMonitor",
+           "PPCurrentEstimator", "SPCurrentEstimator", "load_current_estimator", "MomentumObserver", "CurrentMonitor",
            "MonitorOutput", "ParametricTorque", "MonitorSignals", "QuasiStaticGate", "concatenate",
            "quasi_static", "StepPredictor"]

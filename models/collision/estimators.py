@@ -21,6 +21,9 @@ them once for several models.
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import torch
 
@@ -121,6 +124,24 @@ class CurrentEstimator:
         self._check_fitted()
         return np.array([float(gp.noise_std_[0]) for gp in self.gps_]) * self.scale_
 
+    def _options(self) -> dict:
+        """The constructor's keyword options, as JSON (subclasses add theirs)."""
+        return {"noise_std": self.noise_std, "max_iter": self.max_iter,
+                "train_samples": self.train_samples, "seed": self.seed}
+
+    def save(self, directory) -> Path:
+        """Writes the fitted model to `directory` (created): ``estimator.json`` (type,
+        options, current offset and scale [A]) and ``gp<j>.pt`` per joint (`ExactGP.save`)."""
+        self._check_fitted()
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        meta = {"format": SAVE_FORMAT, "type": self.name, "num_joints": self.num_joints,
+                "options": self._options(), "offset": self.offset_.tolist(), "scale": self.scale_.tolist()}
+        (directory / "estimator.json").write_text(json.dumps(meta, indent=1))
+        for j, gp in enumerate(self.gps_):
+            gp.save(directory / f"gp{j}.pt")
+        return directory
+
     def _check_fitted(self) -> None:
         if not hasattr(self, "gps_"):
             raise ValueError(f"this {type(self).__name__} is not fitted yet: call "
@@ -158,6 +179,9 @@ class FCCurrentEstimator(CurrentEstimator):
         super().__init__(regressor, **options)
         self.sigma_v = check_sigma_v(sigma_v)
 
+    def _options(self):
+        return {**super()._options(), "sigma_v": self.sigma_v}
+
     def np_inputs(self, signals):
         return signals.augmented()
 
@@ -173,6 +197,30 @@ class FCCurrentEstimator(CurrentEstimator):
 
 
 ESTIMATORS = {"PP": PPCurrentEstimator, "SP": SPCurrentEstimator, "FC": FCCurrentEstimator}
+SAVE_FORMAT = 1
+
+
+def load_current_estimator(directory, regressor: RigidBodyRegressor) -> CurrentEstimator:
+    """The current model that `save` wrote to `directory`, on the `regressor` it was fitted
+    with (its description is not saved). The kernels hold the friction gate, a Python
+    function, so each is rebuilt from the saved training inputs before its
+    hyperparameters are loaded (torch.load with weights_only=True)."""
+    directory = Path(directory)
+    meta = json.loads((directory / "estimator.json").read_text())
+    if meta.get("format") != SAVE_FORMAT or meta.get("type") not in ESTIMATORS:
+        raise ValueError(f"{directory}: expected a saved current model (format {SAVE_FORMAT}, one of "
+                         f"{sorted(ESTIMATORS)}), got format {meta.get('format')!r}, type {meta.get('type')!r}")
+    if regressor.num_joints != meta["num_joints"]:
+        raise ValueError(f"regressor: expected one of {meta['num_joints']} joints like the saved "
+                         f"model, got {regressor.num_joints}")
+    estimator = ESTIMATORS[meta["type"]](regressor, **meta["options"])
+    estimator.offset_, estimator.scale_ = np.asarray(meta["offset"]), np.asarray(meta["scale"])
+    estimator.gps_ = []
+    for j in range(estimator.num_joints):
+        path = directory / f"gp{j}.pt"
+        inputs = torch.load(path, weights_only=True, map_location="cpu")["X"]
+        estimator.gps_.append(ExactGP.load(path, kernel=estimator._kernel(j, inputs)))
+    return estimator
 
 
 def spread(x: torch.Tensor) -> torch.Tensor:
