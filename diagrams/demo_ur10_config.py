@@ -1,0 +1,176 @@
+"""The UR10 demo's settings and its references (see `robogp.diagrams.demo_ur10`).
+
+The kinematic controller gives q_des only. Both reference sources go through a
+critically damped second-order filter, a discrete Drake LinearSystem of bandwidth ω
+[rad/s]: q̈_r = ω² (u − q_r) − 2ω q̇_r, whose state [q_r, q̇_r] and output q̈_r are the
+desired state and acceleration of the PD and of the feed-forward. The staircase of
+q_des thus becomes a smooth reference with consistent derivatives; tracking errors are
+taken against it, and the monitor learns under references passed through it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields, replace
+
+import numpy as np
+import scipy.linalg
+from pydrake.systems.primitives import LinearSystem
+
+from robogp.diagrams.collision_scenario import PUSH_LINKS
+from robogp.diagrams.kinematics_loop import KinematicsLoopConfig
+from robogp.diagrams.ur10 import UR10Config
+
+# At 640 × 480 px the true triplets' orientation residuals f_r (2.19) stay below about
+# 0.06 rad, while the wrist's wrong one (marker 4 → 6 by joint 6) comes to 0.09–0.1 rad:
+# xi_o = 0.08 rad separates them from about 300 frames (the thesis' 0.1 rad needs 550).
+QUICK_KINEMATICS = KinematicsLoopConfig(waypoints=30, max_joint_speed=1.5, camera="rendered",
+                                        camera_width=640, camera_height=480, camera_period=0.0625,
+                                        identify_period=40.0, xi_o=0.08, fk_samples=80,
+                                        controller_period=0.1, step=0.15, targets=2, settle_time=3.0)
+FULL_KINEMATICS = KinematicsLoopConfig(waypoints=100, max_joint_speed=1.0, camera="rendered",
+                                       camera_width=960, camera_height=720, camera_period=0.0625,
+                                       identify_period=40.0, xi_o=0.08, fk_samples=100, targets=5,
+                                       settle_time=5.0)
+# Training sizes (None fields of UR10DemoConfig): quick | full.
+SIZES = {"dynamics_seconds": (20.0, 60.0), "dynamics_samples": (1000, 2500), "gp_train_samples": (250, 400),
+         "gp_max_iter": (25, 60), "monitor_waypoints": (6, 16), "monitor_samples": (500, 1500),
+         "monitor_train_samples": (120, 300), "monitor_max_iter": (12, 60), "fk_test_samples": (50, 200)}
+
+
+@dataclass
+class UR10DemoConfig:
+    """The demo's settings (SI units, rad, A). A size left None takes its `quick` or full value.
+
+    kinematics: camera (rendered, width × height px, period [s]), way-points, identifier
+    and kinematic-controller settings, targets and settle_time [s] (its kp, kd are unused);
+    dynamics_seconds [s] of PD motion on sinusoids (position_std [rad], max ω [rad/s])
+    about the way-point region, of which dynamics_samples train the GIP (hyperparameters on
+    gp_train_samples, gp_max_iter L-BFGS-B steps); monitor_waypoints with rests of
+    rest_range [s] under GIP + PD for the FC current model (σ_v [rad/s]) on monitor_samples
+    of the first 70 % (hyperparameters on monitor_train_samples), σ_CD = threshold_margin ×
+    the largest error on the last 30 %; current_noise_std [A] on the measured current;
+    fk_test_samples: held-out configurations for the FK error; control_period [s] of the
+    feed-forward, monitor_period [s]; reference_bandwidth ω [rad/s] of the filter; push of
+    push_force [N] for push_duration [s] on push_body, push_delay [s] into hold_time [s] at
+    the last target; meshcat_period [s] of the recording.
+    """
+
+    quick: bool = False
+    kinematics: KinematicsLoopConfig | None = None
+    dynamics_seconds: float | None = None
+    dynamics_samples: int | None = None
+    gp_train_samples: int | None = None
+    gp_max_iter: int | None = None
+    monitor_waypoints: int | None = None
+    monitor_samples: int | None = None
+    monitor_train_samples: int | None = None
+    monitor_max_iter: int | None = None
+    fk_test_samples: int | None = None
+    position_std: float = 0.4
+    max_angular_velocity: float = 2.5
+    rest_range: list[float] = field(default_factory=lambda: [0.3, 1.5])
+    sigma_v: float = 0.01
+    threshold_margin: float = 1.25
+    current_noise_std: float = 0.02
+    control_period: float = 1.0 / 512
+    monitor_period: float = 0.008
+    reference_bandwidth: float = 10.0
+    push_force: float = 80.0
+    push_duration: float = 0.8
+    push_body: str = "link_3"
+    push_delay: float = 0.75
+    hold_time: float = 2.5
+    meshcat_period: float = 1.0 / 32
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.kinematics is None:
+            self.kinematics = replace(QUICK_KINEMATICS if self.quick else FULL_KINEMATICS, seed=self.seed)
+        for name, (quick, full) in SIZES.items():
+            if getattr(self, name) is None:
+                setattr(self, name, quick if self.quick else full)
+        _check_config(self)
+
+
+def _check_config(config: UR10DemoConfig) -> None:
+    positive = [f.name for f in fields(config) if f.name in SIZES or f.name in (
+        "position_std", "max_angular_velocity", "sigma_v", "control_period", "monitor_period",
+        "reference_bandwidth", "push_force", "push_duration", "hold_time", "meshcat_period")]
+    for name in positive:
+        if not getattr(config, name) > 0:
+            raise ValueError(f"UR10DemoConfig.{name}: expected > 0, got {getattr(config, name)!r}")
+    checks = [("push_body", config.push_body in PUSH_LINKS, f"one of {PUSH_LINKS}"),
+              ("push_delay", 0 <= config.push_delay and config.push_delay + config.push_duration < config.hold_time,
+               "0 ≤ push_delay and push_delay + push_duration < hold_time [s]"),
+              ("threshold_margin", config.threshold_margin >= 1.0, "≥ 1"),
+              ("current_noise_std", config.current_noise_std >= 0, "≥ 0 A"),
+              ("rest_range", len(config.rest_range) == 2 and 0 < config.rest_range[0] <= config.rest_range[1],
+               "[low, high] with 0 < low ≤ high [s]"),
+              ("kinematics.camera", config.kinematics.camera == "rendered", "'rendered'"),
+              ("kinematics.waypoints", config.kinematics.waypoints >= 2, "≥ 2"),
+              ("kinematics.targets", config.kinematics.targets >= 1, "≥ 1")]
+    for name, ok, expected in checks:
+        if not ok:
+            value = getattr(config.kinematics, name.split(".")[1]) if "." in name else getattr(config, name)
+            raise ValueError(f"UR10DemoConfig.{name}: expected {expected}, got {value!r}")
+
+
+def joint_control_config(config: UR10DemoConfig) -> UR10Config:
+    """The UR10 under PD (the UR10 gains, ki = 0) with drives and friction, 1 ms step."""
+    return UR10Config(friction=True, ki=[0.0] * 6, time_step=config.kinematics.time_step, seed=config.seed)
+
+
+
+def reference_filter_system(n: int, bandwidth: float, period: float) -> LinearSystem:
+    """The critically damped filter of the module docstring for n joints, discretised
+    exactly (zero-order hold) at `period` [s]: input u (n) [rad]; state [q_r, q̇_r] (2n);
+    output [q_r, q̇_r, q̈_r] (3n) [rad, rad/s, rad/s²]."""
+    I, Z = np.eye(n), np.zeros((n, n))
+    w2, damping = bandwidth ** 2 * I, 2.0 * bandwidth * I
+    A = np.block([[Z, I], [-w2, -damping]])
+    B = np.vstack([Z, w2])
+    blocks = scipy.linalg.expm(period * np.block([[A, B], [np.zeros((n, 3 * n))]]))
+    C = np.vstack([np.hstack([I, Z]), np.hstack([Z, I]), np.hstack([-w2, -damping])])
+    D = np.vstack([Z, Z, w2])
+    return LinearSystem(blocks[:2 * n, :2 * n], blocks[:2 * n, 2 * n:], C, D, period)
+
+
+
+@dataclass(frozen=True)
+class FilteredTrajectory:
+    """A trajectory as the reference filter passes it on: samples (T, n) of q_r, q̇_r, q̈_r
+    [rad, rad/s, rad/s²] every `period` [s] from t = 0, linearly interpolated."""
+
+    period: float
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+
+    @property
+    def num_joints(self) -> int:
+        return self.q.shape[1]
+
+    @property
+    def duration(self) -> float:
+        return self.period * (len(self.q) - 1)
+
+    def evaluate(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        grid = self.period * np.arange(len(self.q))
+        times = np.atleast_1d(np.asarray(times, dtype=np.float64))
+        return tuple(np.stack([np.interp(times, grid, column) for column in values.T], axis=1)
+                     for values in (self.q, self.qd, self.qdd))
+
+
+def filtered_trajectory(trajectory, config: UR10DemoConfig) -> FilteredTrajectory:
+    """`trajectory` (q [rad] from `evaluate`) through `reference_filter_system`, started at
+    rest at its first position, so that the monitor learns under the demo's references."""
+    period = config.kinematics.time_step
+    system = reference_filter_system(trajectory.num_joints, config.reference_bandwidth, period)
+    A, B, C, D = system.A(), system.B(), system.C(), system.D()
+    u = trajectory.evaluate(period * np.arange(int(round(trajectory.duration / period)) + 1))[0]
+    x, outputs = np.r_[u[0], np.zeros_like(u[0])], []
+    for u_k in u:
+        outputs.append(C @ x + D @ u_k)
+        x = A @ x + B @ u_k
+    y, n = np.array(outputs), trajectory.num_joints
+    return FilteredTrajectory(period, y[:, :n], y[:, n:2 * n], y[:, 2 * n:])

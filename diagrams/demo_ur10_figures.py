@@ -1,0 +1,74 @@
+"""The UR10 demo's figures (PNG): monitoring around the push, joint tracking, FK per target."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def plot_monitoring(logs: dict, push, path: Path, margin: float = 2.0) -> Path:
+    """|s_j| / σ_CD,j of each joint and the collision flag within `margin` [s] of the push
+    window (shaded); the threshold is the line at 1."""
+    time_s = logs["monitoring_signal"].sample_times()
+    near = (time_s >= push.start - margin) & (time_s <= push.end + margin) & (time_s > time_s[0])
+    ratio = np.abs(logs["monitoring_signal"].data()[:, near]) / logs["threshold"].data()[:, near]
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 5), sharex=True, height_ratios=[3, 1])
+    for j, row in enumerate(ratio):
+        top.plot(time_s[near], row, lw=1, label=f"joint {j + 1}")
+    top.axhline(1.0, color="k", ls="--", lw=1, label="threshold σ_CD")
+    bottom.step(time_s[near], logs["collision"].data()[0, near], where="post", color="C3")
+    for axis in (top, bottom):
+        axis.axvspan(push.start, push.end, color="0.85", label="push" if axis is top else None)
+    top.set_ylabel("|i − î| / σ_CD")
+    top.legend(fontsize=7, ncol=4)
+    bottom.set_ylabel("collision")
+    bottom.set_xlabel("time [s]")
+    top.set_title(f"Collision monitor around a {np.linalg.norm(push.peak_force):.0f} N push on {push.body}")
+    return _save(fig, path)
+
+
+def plot_tracking(logs: dict, phases: dict, path: Path) -> Path:
+    """The joint position errors q_r − q [rad] over the run, phase starts marked."""
+    time_s = logs["state"].sample_times()
+    error = logs["reference"].data()[:6] - logs["state"].data()[:6]
+    fig, axis = plt.subplots(figsize=(8, 4))
+    for j, row in enumerate(error):
+        axis.plot(time_s, 1e3 * row, lw=0.8, label=f"joint {j + 1}")
+    for name, start in phases.items():
+        axis.axvline(start, color="k", lw=0.8, ls=":")
+        axis.text(start, axis.get_ylim()[1], f" {name}", va="top", fontsize=8)
+    axis.set_xlabel("time [s]")
+    axis.set_ylabel("q_r − q [mrad]")
+    axis.set_title("Joint tracking under GIP feed-forward + PD")
+    axis.legend(fontsize=7, ncol=6)
+    return _save(fig, path)
+
+
+def plot_fk_errors(reach: list[dict], path: Path) -> Path:
+    """Per target: the position error [mm] at the start, when reached, and of the GP FK
+    model at the reached configuration."""
+    norms = {key: [1e3 * np.linalg.norm(run[key][:3]) for run in reach]
+             for key in ("start_error", "error", "fk_error")}
+    labels = {"start_error": "start", "error": "reached", "fk_error": "FK model at reached q"}
+    fig, axis = plt.subplots(figsize=(6, 4))
+    positions = np.arange(len(reach))
+    for k, (key, values) in enumerate(norms.items()):
+        axis.bar(positions + 0.27 * (k - 1), values, 0.27, label=labels[key])
+    axis.set_yscale("log")
+    axis.set_xticks(positions, [f"target {k + 1}" for k in positions])
+    axis.set_ylabel("position error [mm]")
+    axis.set_title("Kinematic controller on the learned FK")
+    axis.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

@@ -1,0 +1,96 @@
+"""The UR10 demo: one Diagram that learns its structure through the rendered camera, tracks
+under GIP + PD, reaches a target on the learned FK and detects a scripted push."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from robogp.diagrams.demo_ur10 import QUICK_KINEMATICS, UR10DemoConfig, run_ur10_demo, train_ur10_demo_models
+from robogp.diagrams.demo_ur10_config import filtered_trajectory
+from robogp.diagrams.demo_ur10_training import waypoints_with_rests
+from robogp.models.collision import FCCurrentEstimator, MonitorSignals, load_current_estimator
+from robogp.models.dynamics import RigidBodyRegressor
+from robogp.models.robots import ur10_urdf_text
+
+# About 350 frames of 640 × 480 px (the structure needs about 300 at xi_o = 0.08 rad),
+# one target, small GPs.
+TINY = UR10DemoConfig(
+    quick=True, kinematics=replace(QUICK_KINEMATICS, waypoints=28, max_joint_speed=2.0, camera_period=0.05,
+                                   fk_samples=40, targets=1, settle_time=2.5),
+    dynamics_seconds=10.0, dynamics_samples=600, gp_train_samples=200, gp_max_iter=15, monitor_waypoints=5,
+    monitor_samples=300, monitor_train_samples=100, monitor_max_iter=8, fk_test_samples=20,
+    hold_time=1.6, push_delay=0.4, push_duration=0.6)
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory, one_torch_thread):
+    out = tmp_path_factory.mktemp("demo")
+    return run_ur10_demo(TINY, out, meshcat=True), out
+
+
+def test_the_camera_and_identifier_find_the_ur10s_six_revolute_joints_in_order(tiny_run):
+    structure = tiny_run[0]["structure"]
+    assert structure["identified"], structure
+    assert structure["matches_truth"]
+    assert structure["marker_sequence"] == list(range(7)) and structure["joint_signals"] == list(range(6))
+
+
+def test_gip_plus_pd_tracks_the_waypoints_and_the_controller_approaches_the_target(tiny_run):
+    result = tiny_run[0]
+    assert result["tracking"]["waypoints_rmse_rad"] < 0.05, result["tracking"]
+    assert result["tracking"]["feedforward_always_valid"]
+    for run in result["tracking"]["reach"]:
+        start, reached = np.linalg.norm(run["start_error"][:3]), np.linalg.norm(run["error"][:3])
+        assert reached < start / 2, (start, reached)
+    fk = result["fk_error"]
+    assert (np.array(fk["position_rmse_m"]) < 0.5 * np.array(fk["position_std_m"])).all(), fk
+
+
+def test_the_monitor_flags_the_push_inside_its_window_and_not_while_holding_before_it(tiny_run):
+    monitoring = tiny_run[0]["monitoring"]
+    assert monitoring["detected"], monitoring
+    assert monitoring["push_start_s"] <= monitoring["detection_time_s"] <= monitoring["push_end_s"]
+    assert not monitoring["flag_in_hold_before_push"], monitoring
+    assert monitoring["valid_fraction"] == 1.0
+
+
+def test_the_demo_writes_its_figures_and_the_meshcat_page(tiny_run):
+    result, out = tiny_run
+    assert set(result["figures"]) >= {"monitoring", "tracking", "animation"}
+    for name in result["figures"].values():
+        assert (out / name).stat().st_size > 1000, name
+    assert "<html" in (out / "ur10_demo.html").read_text()[:2000].lower()
+
+
+def test_models_saved_with_the_same_config_are_loaded_instead_of_trained(tiny_run):
+    models = train_ur10_demo_models(TINY, cache_dir=tiny_run[1] / "ur10_demo_models")
+    assert models.loaded
+    assert models.thresholds.values.shape == (6,)
+
+
+@pytest.mark.parametrize("change, field", [({"push_force": -1.0}, "push_force"), ({"push_body": "link_9"}, "push_body"),
+                                            ({"push_delay": 5.0}, "push_delay"), ({"monitor_samples": 0}, "monitor_samples"),
+                                            ({"kinematics": replace(QUICK_KINEMATICS, camera="ideal")}, "camera")])
+def test_a_bad_config_is_refused_with_the_field_named(change, field):
+    with pytest.raises(ValueError, match=field):
+        UR10DemoConfig(quick=True, **change)
+
+
+def test_a_saved_fc_current_model_predicts_as_the_fitted_one(tmp_path, one_torch_thread):
+    rng = np.random.default_rng(0)
+    signals = MonitorSignals(*(rng.normal(0, 0.3, (60, 6)) for _ in range(6)))
+    regressor = RigidBodyRegressor(ur10_urdf_text(markers=False))
+    current = rng.normal(0, 1, (60, 6))
+    model = FCCurrentEstimator(regressor, sigma_v=0.2, max_iter=3, train_samples=30).fit(signals, current)
+    loaded = load_current_estimator(model.save(tmp_path / "fc"), regressor)
+    assert np.allclose(loaded.predict(signals, return_var=False), model.predict(signals, return_var=False))
+
+
+def test_the_monitor_trains_on_filtered_waypoints_that_rest_at_each_point():
+    config = UR10DemoConfig(quick=True, monitor_waypoints=3)
+    reaching = waypoints_with_rests(config, 0)
+    assert np.array_equal(reaching.waypoints[1], reaching.waypoints[2])
+    reference = filtered_trajectory(reaching, config)
+    q, qd, _ = reference.evaluate([0.0, reference.duration])
+    assert np.allclose(q[0], reaching.waypoints[0]) and np.abs(qd).max() < 1e-2
