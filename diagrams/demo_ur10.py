@@ -110,16 +110,8 @@ def make_ur10_demo_diagram(config: UR10DemoConfig, models: UR10DemoModels,
     builder.ExportInput(switch.get_port_selector_input_port(), "reference_selector")
     builder.ExportInput(controller.GetInputPort("target_pose"), "target_pose")
 
-    monitor = builder.AddSystem(CollisionMonitor(
-        CurrentMonitor(StepPredictor(models.current_model), models.thresholds), config.monitor_period))
-    measured = _add_current_noise(builder, control.motor_current, config, n)
-    errors = _add_errors(builder, reference.get_output_port(0), control.joint_state, n)
-    for port, name in ((joint_split.get_output_port(0), "joint_position"),
-                       (joint_split.get_output_port(1), "joint_velocity"),
-                       (plant.get_generalized_acceleration_output_port(), "joint_acceleration"),
-                       (errors.get_output_port(0), "position_error"), (errors.get_output_port(1), "velocity_error"),
-                       (control.commanded_current, "commanded_current"), (measured, "motor_current")):
-        builder.Connect(port, monitor.GetInputPort(name))
+    monitor, measured = _add_monitor(builder, plant, control, reference.get_output_port(0), joint_split,
+                                     models, config)
 
     period = joint_config.log_period
     loggers = {name: LogVectorOutput(port, builder, period) for name, port in (
@@ -135,6 +127,24 @@ def make_ur10_demo_diagram(config: UR10DemoConfig, models: UR10DemoModels,
     diagram.set_name("ur10_demo")
     return UR10Demo(diagram, plant, waypoints, reference_filter, camera, identifier, controller,
                     feedforward, monitor, loggers, visualizer)
+
+
+def _add_monitor(builder, plant: MultibodyPlant, control, desired_state, joint_split, models: UR10DemoModels,
+                 config: UR10DemoConfig) -> tuple[CollisionMonitor, object]:
+    """The CollisionMonitor on q, q̇, q̈, the control errors against `desired_state` (2n),
+    the commanded current and the measured one; returns it and the measured-current port."""
+    n = control.joint_indices.size
+    monitor = builder.AddSystem(CollisionMonitor(
+        CurrentMonitor(StepPredictor(models.current_model), models.thresholds), config.monitor_period))
+    measured = _add_current_noise(builder, control.motor_current, config, n)
+    errors = _add_errors(builder, desired_state, control.joint_state, n)
+    for port, name in ((joint_split.get_output_port(0), "joint_position"),
+                       (joint_split.get_output_port(1), "joint_velocity"),
+                       (plant.get_generalized_acceleration_output_port(), "joint_acceleration"),
+                       (errors.get_output_port(0), "position_error"), (errors.get_output_port(1), "velocity_error"),
+                       (control.commanded_current, "commanded_current"), (measured, "motor_current")):
+        builder.Connect(port, monitor.GetInputPort(name))
+    return monitor, measured
 
 
 def _add_current_noise(builder, current, config: UR10DemoConfig, n: int):
@@ -286,8 +296,9 @@ def _push_now(demo: UR10Demo, config: UR10DemoConfig, context) -> Push:
 
 def _fk_error(demo: UR10Demo, config: UR10DemoConfig, fk, structure: dict) -> dict | None:
     """RMSE of the FK model's pose of the last marker against the plant's on held-out
-    random configurations of the region: x, y, z [m], γ, β, α [rad]; beside it the
-    spread (standard deviation) of the true positions [m]."""
+    random configurations of the region: x, y, z [m], γ, β, α [rad]; beside it the median
+    absolute position error [m] (the camera's depth outliers in the FK samples make the
+    errors heavy-tailed) and the spread (standard deviation) of the true positions [m]."""
     if fk is None:
         return None
     kin = config.kinematics
@@ -296,6 +307,7 @@ def _fk_error(demo: UR10Demo, config: UR10DemoConfig, fk, structure: dict) -> di
     errors = np.array([pose_difference(X, T) for X, T in zip(fk.predict(q), truth)])
     rmse = np.sqrt((errors ** 2).mean(axis=0))
     return {"samples": int(len(q)), "position_rmse_m": rmse[:3].tolist(), "angle_rmse_rad": rmse[3:].tolist(),
+            "position_median_abs_m": np.median(np.abs(errors[:, :3]), axis=0).tolist(),
             "position_std_m": truth[:, :3, 3].std(axis=0).tolist()}
 
 

@@ -26,7 +26,7 @@ from robogp.diagrams.ur10 import UR10Config
 QUICK_KINEMATICS = KinematicsLoopConfig(waypoints=30, max_joint_speed=1.5, camera="rendered",
                                         camera_width=640, camera_height=480, camera_period=0.0625,
                                         identify_period=40.0, xi_o=0.08, fk_samples=80,
-                                        controller_period=0.1, step=0.15, targets=2, settle_time=3.0)
+                                        controller_period=0.1, step=0.1, targets=2, settle_time=3.0)
 FULL_KINEMATICS = KinematicsLoopConfig(waypoints=100, max_joint_speed=1.0, camera="rendered",
                                        camera_width=960, camera_height=720, camera_period=0.0625,
                                        identify_period=40.0, xi_o=0.08, fk_samples=100, targets=5,
@@ -48,7 +48,8 @@ class UR10DemoConfig:
     gp_train_samples, gp_max_iter L-BFGS-B steps); monitor_waypoints with rests of
     rest_range [s] under GIP + PD for the FC current model (σ_v [rad/s]) on monitor_samples
     of the first 70 % (hyperparameters on monitor_train_samples), σ_CD = threshold_margin ×
-    the largest error on the last 30 %; current_noise_std [A] on the measured current;
+    the largest error on the last 30 % (a short stretch without the kinematic controller's
+    motions: at 1.25 its start flagged false positives); current_noise_std [A] on the measured current;
     fk_test_samples: held-out configurations for the FK error; control_period [s] of the
     feed-forward, monitor_period [s]; reference_bandwidth ω [rad/s] of the filter; push of
     push_force [N] for push_duration [s] on push_body, push_delay [s] into hold_time [s] at
@@ -70,11 +71,11 @@ class UR10DemoConfig:
     max_angular_velocity: float = 2.5
     rest_range: list[float] = field(default_factory=lambda: [0.3, 1.5])
     sigma_v: float = 0.01
-    threshold_margin: float = 1.25
+    threshold_margin: float = 1.5
     current_noise_std: float = 0.02
     control_period: float = 1.0 / 512
     monitor_period: float = 0.008
-    reference_bandwidth: float = 10.0
+    reference_bandwidth: float = 6.0
     push_force: float = 80.0
     push_duration: float = 0.8
     push_body: str = "link_3"

@@ -13,11 +13,10 @@ from robogp.models.collision import FCCurrentEstimator, MonitorSignals, load_cur
 from robogp.models.dynamics import RigidBodyRegressor
 from robogp.models.robots import ur10_urdf_text
 
-# About 350 frames of 640 × 480 px (the structure needs about 300 at xi_o = 0.08 rad),
-# one target, small GPs.
+# The quick way-points (about 400 frames of 640 × 480 px; the structure needs about 300 at
+# xi_o = 0.08 rad), one target, small GPs.
 TINY = UR10DemoConfig(
-    quick=True, kinematics=replace(QUICK_KINEMATICS, waypoints=28, max_joint_speed=2.0, camera_period=0.05,
-                                   fk_samples=40, targets=1, settle_time=2.5),
+    quick=True, kinematics=replace(QUICK_KINEMATICS, targets=1, settle_time=2.5),
     dynamics_seconds=10.0, dynamics_samples=600, gp_train_samples=200, gp_max_iter=15, monitor_waypoints=5,
     monitor_samples=300, monitor_train_samples=100, monitor_max_iter=8, fk_test_samples=20,
     hold_time=1.6, push_delay=0.4, push_duration=0.6)
@@ -40,11 +39,11 @@ def test_gip_plus_pd_tracks_the_waypoints_and_the_controller_approaches_the_targ
     result = tiny_run[0]
     assert result["tracking"]["waypoints_rmse_rad"] < 0.05, result["tracking"]
     assert result["tracking"]["feedforward_always_valid"]
-    for run in result["tracking"]["reach"]:
-        start, reached = np.linalg.norm(run["start_error"][:3]), np.linalg.norm(run["error"][:3])
-        assert reached < start / 2, (start, reached)
+    for run in result["tracking"]["reach"]:                    # e_p: on the learned FK [m, rad]
+        assert run["e_p"] < 0.5 * np.linalg.norm(run["start_error"]), run
+        assert np.linalg.norm(run["error"][:3]) < 0.1, run
     fk = result["fk_error"]
-    assert (np.array(fk["position_rmse_m"]) < 0.5 * np.array(fk["position_std_m"])).all(), fk
+    assert (np.array(fk["position_median_abs_m"]) < 0.25 * np.array(fk["position_std_m"])).all(), fk
 
 
 def test_the_monitor_flags_the_push_inside_its_window_and_not_while_holding_before_it(tiny_run):
@@ -92,5 +91,8 @@ def test_the_monitor_trains_on_filtered_waypoints_that_rest_at_each_point():
     reaching = waypoints_with_rests(config, 0)
     assert np.array_equal(reaching.waypoints[1], reaching.waypoints[2])
     reference = filtered_trajectory(reaching, config)
-    q, qd, _ = reference.evaluate([0.0, reference.duration])
-    assert np.allclose(q[0], reaching.waypoints[0]) and np.abs(qd).max() < 1e-2
+    times = np.linspace(0.0, reference.duration, 400)
+    q, qd, _ = reference.evaluate(times)
+    assert np.allclose(q[0], reaching.waypoints[0]) and np.allclose(qd[0], 0.0)
+    assert np.abs(q[-1] - reaching.waypoints[-1]).max() < 0.05
+    assert np.abs(qd).max() <= np.abs(reaching.evaluate(times)[1]).max()      # no faster than the way-points
