@@ -1,5 +1,5 @@
-"""The ``robogp`` command line: ``robogp bench NAME [--quick] [--seeds N] [--out DIR]
-[--resume] [--workers N] [--ray ADDRESS]``."""
+"""The ``robogp`` command line: ``robogp demo [--full] [--out DIR] [--no-meshcat]`` and
+``robogp bench NAME [--quick] [--seeds N] [--out DIR] [--resume] [--workers N] [--ray ADDRESS]``."""
 
 from __future__ import annotations
 
@@ -15,6 +15,10 @@ from robogp.diagrams.bench import BENCHES, BenchOptions, run_bench
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="robogp", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True)
+    demo = commands.add_parser("demo", help="run the UR10 and cart-pole demos and write DIR/report.md")
+    demo.add_argument("--full", action="store_true", help="thesis-size settings instead of the quick ones")
+    demo.add_argument("--out", type=Path, default=Path("results"), help="output folder")
+    demo.add_argument("--no-meshcat", action="store_true", help="skip the Meshcat recordings")
     bench = commands.add_parser("bench", help="run a benchmark and write DIR/NAME.json")
     bench.add_argument("name", choices=sorted(BENCHES))
     bench.add_argument("--quick", action="store_true", help="smoke-test size (about a minute)")
@@ -35,10 +39,15 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     args = build_parser().parse_args(argv)
+    command = shlex.join(["robogp", *argv])
+    if args.command == "demo":
+        from robogp.diagrams.demo import DemoOptions, run_demo      # imports Drake: not for --help
+        print(f"wrote {run_demo(DemoOptions(not args.full, args.out, not args.no_meshcat), command)}")
+        return 0
     options = BenchOptions(quick=args.quick, seeds=args.seeds, out=args.out,
                            resume=args.resume, quiet=args.quiet, workers=args.workers, ray=args.ray)
     try:
-        path = run_bench(args.name, options, command=shlex.join(["robogp", *argv]))
+        path = run_bench(args.name, options, command=command)
     except KeyboardInterrupt:
         print(f"interrupted: the finished runs are kept under {args.out}; "
               "run the same command with --resume to continue", file=sys.stderr)

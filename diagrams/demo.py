@@ -1,0 +1,184 @@
+"""``robogp demo``: the UR10 diagram with every block and the cart-pole under its MC-PILCO
+policy, run one after the other, and a Markdown report of what they did.
+
+```
+results/
+  report.md            identified structure, FK error, tracking error, the monitoring
+                       signal around the push, the swing-up (each with its figure)
+  demo.json            every number of the report, the config, package versions, wall time
+  *.png                the figures
+  ur10_demo.html       Meshcat recordings (StaticHtml: open in a browser, no server)
+  cartpole_demo.html
+  models/              the trained UR10 models, reused by the next run with the same config
+```
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+from robogp.diagrams.bench import package_versions
+from robogp.diagrams.demo_cartpole import CartPoleDemoConfig, run_cartpole_demo
+from robogp.diagrams.demo_ur10 import UR10DemoConfig, run_ur10_demo
+from robogp.diagrams.montecarlo import json_default
+
+
+@dataclass(frozen=True)
+class DemoOptions:
+    """quick: the few-minute size (the default of ``robogp demo``); out: the results
+    folder; meshcat: write the Meshcat recordings."""
+
+    quick: bool = True
+    out: Path = Path("results")
+    meshcat: bool = True
+
+
+def run_demo(options: DemoOptions, command: str = "robogp demo") -> Path:
+    """Runs both demos, writes ``out/demo.json`` and ``out/report.md``; returns the report's path."""
+    options.out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    results = {"ur10": run_ur10_demo(UR10DemoConfig(quick=options.quick), options.out, meshcat=options.meshcat),
+               "cartpole": run_cartpole_demo(CartPoleDemoConfig(quick=options.quick), options.out,
+                                             meshcat=options.meshcat)}
+    document = {"command": command, "quick": options.quick, "results": results,
+                "versions": package_versions(), "wall_time_s": time.perf_counter() - start}
+    (options.out / "demo.json").write_text(json.dumps(document, indent=2, default=json_default) + "\n")
+    path = options.out / "report.md"
+    path.write_text(report_markdown(document))
+    return path
+
+
+def report_markdown(document: dict[str, Any]) -> str:
+    """The report of a demo.json document: one section per SECTIONS entry."""
+    mode = "quick" if document["quick"] else "full"
+    lines = [f"# robogp demo ({mode})", "",
+             f"`{document['command']}`, {document['wall_time_s']:.0f} s on "
+             f"{document['versions']['platform']}; every number is also in `demo.json`.", ""]
+    for title, render in SECTIONS:
+        lines += [f"## {title}", "", *render(document["results"]), ""]
+    return "\n".join(lines)
+
+
+def _cartpole_section(results: dict) -> list[str]:
+    cartpole = results["cartpole"]
+    source = cartpole["policy"]
+    origin = (f"trained now by MC-PILCO ({source['experience_s']:.0f} s of experience)" if source.get("trained")
+              else f"the shipped policy, learned by `{source.get('command', 'robogp bench mcpilco')}` "
+                   f"(seed {source.get('learner_seed')}, after {source.get('experience_s', float('nan')):.0f} s "
+                   f"of experience)")
+    runs = len(cartpole["runs"])
+    lines = [f"MCPilcoPolicy on the PILCO cart-pole from {runs} random initial states; policy: {origin}.", "",
+             "| swing-ups | mean time to swing up [s] | slowest [s] | largest final cart distance [m] | "
+             "largest force [N] |", "|---|---|---|---|---|",
+             f"| {cartpole['successes']} / {runs} | {_number(cartpole['swing_up_time_s'], 2)} | "
+             f"{_number(cartpole['swing_up_time_s_max'], 2)} | {cartpole['final_cart_distance_m']:.3f} | "
+             f"{cartpole['max_force_n']:.2f} |", "",
+             "Success: the pole within 10° of upright for the last second (the bench's criterion). "
+             "Thesis (Table 5.1): 88.5 % of swing-ups after 12 s of experience.", ""]
+    return lines + [f"![swing-up]({name})" for name in cartpole["figures"]]
+
+
+def _recordings_section(results: dict) -> list[str]:
+    pages = [("UR10", results["ur10"]["figures"].get("animation")), ("cart-pole", results["cartpole"]["html"])]
+    written = [f"- [{name}]({page}): Meshcat recording, open it in a browser" for name, page in pages if page]
+    return written or ["Not written: the demo ran with --no-meshcat."]
+
+
+def _number(value: float | None, digits: int) -> str:
+    return "—" if value is None else f"{value:.{digits}f}"
+
+
+def _structure_section(results: dict) -> list[str]:
+    s = results["ur10"]["structure"]
+    if not s["identified"]:
+        return [f"**Not identified** from {s['samples']} camera samples: {s['reason']}"]
+    when = "while the arm moved" if s["converged_during_motion"] else "on demand after the way-points"
+    lines = [f"StructureIdentifier, from {s['samples']} samples of the rendered camera (identified {when}):", "",
+             "| link (base first) | " + " | ".join(str(m) for m in s["marker_sequence"]) + " |",
+             "|---" * (len(s["marker_sequence"]) + 1) + "|",
+             "| joint type | — | " + " | ".join(s["joint_types"]) + " |",
+             "| driven by column of q | — | " + " | ".join(str(j) for j in s["joint_signals"]) + " |", ""]
+    verdict = "matches" if s["matches_truth"] else "**does not match**"
+    return lines + [f"The identified chain {verdict} the UR10 (markers 0–6 in order, 6 revolute joints driven "
+                    f"by q1…q6). Thesis: identified from 1300 samples (§2.6.3)."]
+
+
+def _fk_section(results: dict) -> list[str]:
+    fk, figures = results["ur10"]["fk_error"], results["ur10"]["figures"]
+    if fk is None:
+        return ["No forward-kinematics model: the structure was not identified."]
+    x, y, z = fk["position_rmse_m"]
+    g, b, a = fk["angle_rmse_rad"]
+    lines = [f"GP forward kinematics of the last marker against the plant's true pose on {fk['samples']} "
+             "held-out configurations:", "",
+             "| | x [m] | y [m] | z [m] | γ [rad] | β [rad] | α [rad] |", "|---|---|---|---|---|---|---|",
+             f"| RMSE | {x:.4f} | {y:.4f} | {z:.4f} | {g:.4f} | {b:.4f} | {a:.4f} |",
+             "| median abs. error | " + " | ".join(f"{e:.4f}" for e in fk["position_median_abs_m"]) + " | | | |",
+             "| thesis (Table 2.1) | 0.0052 | 0.0051 | 0.0069 | 0.0169 | 0.0265 | 0.0358 |", ""]
+    reach = results["ur10"]["tracking"]["reach"]
+    if reach:
+        lines += ["GPKinematicController, distance of the marker from each target pose [m] at the start and "
+                  "after the settle time:", "", "| target | start | reached | model error there |",
+                  "|---|---|---|---|"]
+        lines += [f"| {k + 1} | {_distance(r['start_error']):.3f} | {_distance(r['error']):.3f} | "
+                  f"{_distance(r['fk_error']):.3f} |" for k, r in enumerate(reach)]
+        lines.append("")
+    if "fk_per_target" in figures:
+        lines.append(f"![FK error per target]({figures['fk_per_target']})")
+    return lines
+
+
+def _tracking_section(results: dict) -> list[str]:
+    tracking, figure = results["ur10"]["tracking"], results["ur10"]["figures"]["tracking"]
+    joints = len(tracking["waypoints_rmse_per_joint_rad"])
+    lines = ["Joint position error q_r − q during the way-points, under the GIP feed-forward + PD "
+             "(the plant has drives and joint friction):", "",
+             "| | all joints | " + " | ".join(f"q{j + 1}" for j in range(joints)) + " |",
+             "|---" * (joints + 2) + "|",
+             f"| GIP + PD RMSE [rad] | {tracking['waypoints_rmse_rad']:.4f} | "
+             + " | ".join(f"{e:.4f}" for e in tracking["waypoints_rmse_per_joint_rad"]) + " |"]
+    if "pd_only_waypoints_rmse_rad" in tracking:
+        lines.append(f"| PD alone RMSE [rad] | {tracking['pd_only_waypoints_rmse_rad']:.4f} | "
+                     + " | ".join(f"{e:.4f}" for e in tracking["pd_only_waypoints_rmse_per_joint_rad"]) + " |")
+    valid = "valid throughout" if tracking["feedforward_always_valid"] else "**invalid at some updates**"
+    return lines + ["", f"Largest error {tracking['waypoints_max_error_rad']:.3f} rad; the feed-forward was "
+                    f"{valid}.", "", f"![tracking]({figure})"]
+
+
+def _monitoring_section(results: dict) -> list[str]:
+    m, figure = results["ur10"]["monitoring"], results["ur10"]["figures"]["monitoring"]
+    push = m["push"]
+    detected = (f"detected at {m['detection_time_s']:.3f} s, **{1000 * m['delay_s']:.0f} ms** after it began"
+                if m["detected"] else "**not detected**")
+    joints = ", ".join(f"q{j}" for j in m["contact_joints"]) or "none"
+    return [f"A {_distance(push['peak_force']):.0f} N push on {push['body']} from {m['push_start_s']:.3f} s to "
+            f"{m['push_end_s']:.3f} s: {detected}; joints flagged: {joints}.",
+            f"False positives over {m['collision_free_s']:.1f} s of collision-free motion: "
+            f"**{m['false_positives']}**; the monitor's `valid` output was 1 on "
+            f"{100 * m['valid_fraction']:.1f} % of its updates.", "",
+            "| | " + " | ".join(f"q{j + 1}" for j in range(len(m["max_ratio_in_push_per_joint"]))) + " |",
+            "|---" * (len(m["max_ratio_in_push_per_joint"]) + 1) + "|",
+            "| largest signal/threshold, during the push | "
+            + " | ".join(f"{r:.2f}" for r in m["max_ratio_in_push_per_joint"]) + " |",
+            "| largest signal/threshold, elsewhere | "
+            + " | ".join(f"{r:.2f}" for r in m["max_ratio_outside_per_joint"]) + " |", "",
+            "Thesis (§4.6): detection within 30 ms, no false positives.", "", f"![monitoring]({figure})"]
+
+
+def _distance(vector) -> float:
+    """Euclidean norm of the first three entries (a position or a force)."""
+    return float(sum(v * v for v in vector[:3]) ** 0.5)
+
+
+SECTIONS: list[tuple[str, Callable[[dict], list[str]]]] = [
+    ("Identified structure (ch. 2)", _structure_section),
+    ("Forward-kinematics error (ch. 2)", _fk_section),
+    ("Tracking error (ch. 3)", _tracking_section),
+    ("Monitoring signal around the push (ch. 4)", _monitoring_section),
+    ("Cart-pole swing-up (ch. 5)", _cartpole_section),
+    ("Meshcat recordings", _recordings_section),
+]
