@@ -52,7 +52,9 @@ class KinematicsLoopConfig:
     position_noise [m] and rotation_noise [rad]) or "rendered" (VTK image of
     camera_width × camera_height px → AprilTag detection); camera_period [s]: one frame
     and one sample each; identify_period [s]; fk_samples: of the FK GP; controller_period
-    [s] and step ν of (2.24); targets: random target poses, settle_time [s] each;
+    [s] and step ν of (2.24), or with damping λ [m, rad] the least-squares step capped at
+    step [rad] (see `robogp.models.kinematics.control`); targets: random target poses,
+    settle_time [s] each;
     kp [1/s²], kd [1/s]: the inverse-dynamics joint controller's gains; time_step [s] of
     the plant.
     """
@@ -72,6 +74,7 @@ class KinematicsLoopConfig:
     fk_samples: int = 100
     controller_period: float = 0.05
     step: float = 0.05
+    damping: float | None = None
     targets: int = 5
     settle_time: float = 6.0
     kp: float = 100.0
@@ -147,7 +150,7 @@ def add_kinematic_learning(builder, plant: MultibodyPlant, scene_graph, joint_po
     builder.Connect(camera.get_output_port(), identifier.GetInputPort("marker_poses"))
     builder.Connect(joint_position, identifier.GetInputPort("joint_position"))
     controller = builder.AddSystem(GPKinematicController(n, config.controller_period,
-                                                         ControllerConfig(step=config.step)))
+                                                         ControllerConfig(step=config.step, damping=config.damping)))
     builder.Connect(identifier.GetOutputPort("forward_kinematics"), controller.GetInputPort("forward_kinematics"))
     builder.Connect(joint_position, controller.GetInputPort("joint_position"))
     return camera, identifier, controller

@@ -27,7 +27,7 @@ class GPKinematicController(LeafSystem):
     target_pose: a RigidTransform X_CM* of the modelled marker in the camera frame [m];
     forward_kinematics: a GPForwardKinematics or None; joint_position (J) [rad or m];
     q_des (J) [rad or m]: follows joint_position until a model is present, then one step
-    of (2.24) an update (ν halved when a step would raise e_p; none below the tolerance
+    of (2.24) (or, with config.damping, a damped least-squares step) an update (ν halved when a step would raise e_p; none below the tolerance
     or once ν < min_step); a new target restarts it from joint_position with ν = config.step;
     error (1): e_p [m, rad], NaN without a model. Discrete: every `period` seconds.
     """
@@ -61,7 +61,7 @@ class GPKinematicController(LeafSystem):
             q, step = self._q.Eval(context).copy(), self._config.step   # a new model or target: start afresh
         error = pose_error(model, q, target)[0]
         if error >= self._config.tolerance and step >= self._config.min_step:
-            q, error, step = kinematic_step(model, q, target, step)
+            q, error, step = kinematic_step(model, q, target, step, self._config.damping)
         q_des.SetFromVector(q)
         discrete_state.get_mutable_vector(self._error).SetAtIndex(0, error)
         discrete_state.get_mutable_vector(self._step).SetAtIndex(0, step)

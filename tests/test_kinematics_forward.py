@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from robogp.models.kinematics import GPForwardKinematics, KinematicStructure, identify_structure
-from robogp.models.kinematics.control import ControllerConfig, solve_joint_positions
+from robogp.models.kinematics.control import ControllerConfig, kinematic_step, pose_vector_of, solve_joint_positions
 from robogp.models.robots import random_chain
 
 SEED = 1                    # a chain with both joint types: R R P R R
@@ -80,3 +80,17 @@ def test_condition_on_more_data_keeps_hyperparameters_and_leaves_the_original(mo
     assert np.allclose(more.position_gp_.noise_std_, fk.position_gp_.noise_std_)
     new_error = np.abs(more.predict(q_test[:10])[:, :3, 3] - X_test[:10, :3, 3]).max()
     assert new_error < np.abs(before[:, :3, 3] - X_test[:10, :3, 3]).max()
+
+
+def test_least_squares_steps_reach_a_pose_that_gradient_steps_only_approach(model):
+    fk, q_test, _, chain, last = model
+    q_target = q_test[1] + np.random.default_rng(5).uniform(-0.4, 0.4, 5)
+    p_target = pose_vector_of(chain.marker_poses(q_target[None])[0, last])
+    gradient_q, least_squares_q, step, cap = q_test[1].copy(), q_test[1].copy(), 0.05, 0.1
+    for _ in range(15):
+        gradient_q, gradient_error, step = kinematic_step(fk, gradient_q, p_target, step)
+        moved = least_squares_q.copy()
+        least_squares_q, least_squares_error, cap = kinematic_step(fk, least_squares_q, p_target, cap, damping=0.05)
+        assert np.abs(least_squares_q - moved).max() <= 0.1 + 1e-12       # capped at `step` [rad]
+    assert least_squares_error < 0.01 and least_squares_error < 0.2 * gradient_error, (least_squares_error,
+                                                                                        gradient_error)

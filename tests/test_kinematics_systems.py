@@ -165,3 +165,23 @@ def test_controller_restarts_its_step_for_a_new_target(learned):
         q = controller.GetOutputPort("q_des").Eval(c)
         errors[name] = np.linalg.norm(chain.marker_poses(q[None])[0, last, :3, 3] - target.translation())
     assert errors["first"] < 0.01 and errors["second"] < 0.01, errors
+
+
+def test_controller_with_damping_takes_least_squares_steps_capped_at_its_step(learned):
+    chain, block, context, _ = learned
+    if block.GetOutputPort("forward_kinematics").Eval(context) is None:
+        block.identify_now(context), block.identify_now(context)
+    fk = block.GetOutputPort("forward_kinematics").Eval(context)
+    last = fk.structure.marker_sequence[-1]
+    q0, q_target = np.array([0.1, 0.2, -0.1]), np.array([0.5, -0.2, 0.3])
+    controller = GPKinematicController(3, 0.1, ControllerConfig(step=0.1, damping=0.05))
+    c = controller.CreateDefaultContext()
+    controller.GetInputPort("target_pose").FixValue(c, RigidTransform(chain.marker_poses(q_target[None])[0, last]))
+    controller.GetInputPort("joint_position").FixValue(c, q0)
+    controller.GetInputPort("forward_kinematics").FixValue(c, AbstractValue.Make(fk))
+    q_des = [q0]
+    for _ in range(15):
+        c.SetDiscreteState(controller.EvalUniquePeriodicDiscreteUpdate(c))
+        q_des.append(controller.GetOutputPort("q_des").Eval(c).copy())
+    assert np.abs(np.diff(q_des, axis=0)).max() <= 0.1 + 1e-12
+    assert controller.GetOutputPort("error").Eval(c)[0] < 0.01
