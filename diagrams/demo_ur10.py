@@ -12,8 +12,10 @@ plant state, control errors, commanded and measured current (+ noise) ─ Collis
 
 Phases of `run_ur10_demo`: the arm follows random way-points while the camera and the
 StructureIdentifier learn the structure and a GP forward-kinematics model of the last
-marker; the PortSwitch then hands the references to the GPKinematicController, which
-reaches a few target poses; the arm holds the last one and is pushed once.
+marker, and rests at the last one; the PortSwitch then hands the references to the
+GPKinematicController, which reaches a few target poses; the arm holds the last one and
+is pushed once. `pd_only_waypoint_tracking` gives the baseline of the tracking: the same
+filtered way-points under PD alone, without the camera.
 
 The kinematic controller gives q_des only: the references pass through a critically
 damped second-order filter that gives q_r, q̇_r, q̈_r (`demo_ur10_config`); the models
@@ -37,8 +39,9 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import (Adder, Demultiplexer, Gain, LinearSystem, LogVectorOutput,
                                         PortSwitch, RandomSource, TrajectorySource, VectorLogSink)
 
-from robogp.diagrams.collision_scenario import Push, advance_with_pushes, body_centre, tangent_direction
-from robogp.diagrams.demo_ur10_config import (FULL_KINEMATICS, QUICK_KINEMATICS, UR10DemoConfig,
+from robogp.diagrams.collision_scenario import (Push, advance_with_pushes, body_centre, simulate_with_pushes,
+                                                tangent_direction)
+from robogp.diagrams.demo_ur10_config import (FULL_KINEMATICS, QUICK_KINEMATICS, UR10DemoConfig, filtered_trajectory,
                                               joint_control_config, reference_filter_system)
 from robogp.diagrams.demo_ur10_training import UR10DemoModels, train_ur10_demo_models
 from robogp.diagrams.kinematics_camera import UR10_WORKSPACE_CENTER
@@ -189,7 +192,7 @@ def run_ur10_demo(config: UR10DemoConfig, out: Path, meshcat: bool = True) -> di
     simulator, context = _start(demo)
 
     start = time.perf_counter()
-    simulator.AdvanceTo(demo.waypoints.duration)
+    simulator.AdvanceTo(demo.waypoints.duration + config.switch_rest)
     structure, fk = _structure(demo, context)
     wall["waypoints_s"] = time.perf_counter() - start
     start = time.perf_counter()
@@ -209,14 +212,18 @@ def run_ur10_demo(config: UR10DemoConfig, out: Path, meshcat: bool = True) -> di
         figures["animation"] = "ur10_demo.html"
 
     logs = {name: logger.FindLog(context) for name, logger in demo.loggers.items()}
-    phases = {"waypoints": 0.0, "targets": demo.waypoints.duration, "hold": hold_start}
+    phases = {"waypoints": 0.0, "rest": demo.waypoints.duration,
+              "targets": demo.waypoints.duration + config.switch_rest, "hold": hold_start}
     figures["monitoring"] = plot_monitoring(logs, push, out / "ur10_demo_monitoring.png").name
     figures["tracking"] = plot_tracking(logs, phases, out / "ur10_demo_tracking.png").name
     if reach:
         figures["fk_per_target"] = plot_fk_errors(reach, out / "ur10_demo_fk_targets.png").name
+    start = time.perf_counter()
+    pd_only = pd_only_waypoint_tracking(config, demo.waypoints)
+    wall["pd_only_s"] = time.perf_counter() - start
     wall["total_s"] = sum(wall.values())
     return {"structure": structure, "fk_error": _fk_error(demo, config, fk, structure),
-            "tracking": {**_tracking(logs, phases), "reach": reach},
+            "tracking": {**_tracking(logs, phases), **pd_only, "reach": reach},
             "monitoring": _monitoring(logs, push, hold_start), "phases_s": phases,
             "simulated_s": float(context.get_time()), "models_loaded": models.loaded,
             "train_s": models.train_s, "wall_s": wall, "figures": figures}
@@ -312,15 +319,29 @@ def _fk_error(demo: UR10Demo, config: UR10DemoConfig, fk, structure: dict) -> di
 
 
 def _tracking(logs: dict, phases: dict) -> dict:
-    """RMSE [rad] of q_r − q over the joints during the way-points and the whole run, per joint too."""
+    """RMSE [rad] of q_r − q over the joints during the way-points (until the rest before
+    the switch) and the whole run, per joint too."""
     time_s = logs["state"].sample_times()
     error = logs["reference"].data()[:6].T - logs["state"].data()[:6].T
-    moving = time_s < phases["targets"]
+    moving = time_s < phases["rest"]
     return {"waypoints_rmse_rad": float(np.sqrt((error[moving] ** 2).mean())),
             "waypoints_rmse_per_joint_rad": np.sqrt((error[moving] ** 2).mean(axis=0)).tolist(),
             "waypoints_max_error_rad": float(np.abs(error[moving]).max()),
             "run_rmse_rad": float(np.sqrt((error ** 2).mean())),
             "feedforward_always_valid": bool((logs["feedforward_valid"].data()[0, 1:] > 0.5).all())}
+
+
+def pd_only_waypoint_tracking(config: UR10DemoConfig, waypoints: QuinticWaypoints) -> dict:
+    """The baseline of the way-point tracking: the same `waypoints` through the same
+    reference filter, tracked by PD alone (no feed-forward) on the same UR10 with drives
+    and friction, simulated without the camera; RMSE of q_r − q [rad] over the joints and
+    per joint."""
+    reference = filtered_trajectory(waypoints, config)
+    data, _ = simulate_with_pushes(reference, [], reference.duration, config=joint_control_config(config),
+                                   current_noise_std=config.current_noise_std, seed=config.seed)
+    error = data.position_error
+    return {"pd_only_waypoints_rmse_rad": float(np.sqrt((error ** 2).mean())),
+            "pd_only_waypoints_rmse_per_joint_rad": np.sqrt((error ** 2).mean(axis=0)).tolist()}
 
 
 def _monitoring(logs: dict, push: Push, hold_start: float, settle: float = 1.0) -> dict:

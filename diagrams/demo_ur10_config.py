@@ -26,14 +26,16 @@ from robogp.diagrams.ur10 import UR10Config
 QUICK_KINEMATICS = KinematicsLoopConfig(waypoints=30, max_joint_speed=1.5, camera="rendered",
                                         camera_width=640, camera_height=480, camera_period=0.0625,
                                         identify_period=40.0, xi_o=0.08, fk_samples=80,
-                                        controller_period=0.1, step=0.1, targets=2, settle_time=3.0)
+                                        controller_period=0.1, step=0.1, damping=0.05, targets=2, settle_time=3.0)
 FULL_KINEMATICS = KinematicsLoopConfig(waypoints=100, max_joint_speed=1.0, camera="rendered",
                                        camera_width=960, camera_height=720, camera_period=0.0625,
-                                       identify_period=40.0, xi_o=0.08, fk_samples=100, targets=5,
-                                       settle_time=5.0)
-# Training sizes (None fields of UR10DemoConfig): quick | full.
-SIZES = {"dynamics_seconds": (20.0, 60.0), "dynamics_samples": (1000, 2500), "gp_train_samples": (250, 400),
-         "gp_max_iter": (25, 60), "monitor_waypoints": (6, 16), "monitor_samples": (500, 1500),
+                                       identify_period=40.0, xi_o=0.08, fk_samples=100, step=0.05, damping=0.05,
+                                       targets=5, settle_time=5.0)
+# Training sizes (None fields of UR10DemoConfig): quick | full. Quick monitor_waypoints 12: on 6 the
+# FC model met the least-squares controller's reaching outside what it had seen (joint 4 at 1.04 σ_CD).
+SIZES = {"dynamics_seconds": (20.0, 60.0), "dynamics_waypoints": (30, 80), "dynamics_samples": (1000, 2500),
+         "gp_train_samples": (250, 400),
+         "gp_max_iter": (25, 60), "monitor_waypoints": (12, 16), "monitor_samples": (500, 1500),
          "monitor_train_samples": (120, 300), "monitor_max_iter": (12, 60), "fk_test_samples": (50, 200)}
 
 
@@ -44,14 +46,18 @@ class UR10DemoConfig:
     kinematics: camera (rendered, width × height px, period [s]), way-points, identifier
     and kinematic-controller settings, targets and settle_time [s] (its kp, kd are unused);
     dynamics_seconds [s] of PD motion on sinusoids (position_std [rad], max ω [rad/s])
-    about the way-point region, of which dynamics_samples train the GIP (hyperparameters on
+    about the way-point region and PD motion through dynamics_waypoints filtered random
+    way-points of the region, of which dynamics_samples train the GIP (hyperparameters on
     gp_train_samples, gp_max_iter L-BFGS-B steps); monitor_waypoints with rests of
     rest_range [s] under GIP + PD for the FC current model (σ_v [rad/s]) on monitor_samples
     of the first 70 % (hyperparameters on monitor_train_samples), σ_CD = threshold_margin ×
     the largest error on the last 30 % (a short stretch without the kinematic controller's
     motions: at 1.25 its start flagged false positives); current_noise_std [A] on the measured current;
     fk_test_samples: held-out configurations for the FK error; control_period [s] of the
-    feed-forward, monitor_period [s]; reference_bandwidth ω [rad/s] of the filter; push of
+    feed-forward, monitor_period [s]; reference_bandwidth ω [rad/s] of the filter;
+    switch_rest [s] at the last way-point before the references go to the kinematic
+    controller, whose q_des starts from q: the filter and the arm settle there first (else
+    q_des jumps back by the filter's lag at the switch, which the monitor flagged); push of
     push_force [N] for push_duration [s] on push_body, push_delay [s] into hold_time [s] at
     the last target; meshcat_period [s] of the recording.
     """
@@ -59,6 +65,7 @@ class UR10DemoConfig:
     quick: bool = False
     kinematics: KinematicsLoopConfig | None = None
     dynamics_seconds: float | None = None
+    dynamics_waypoints: int | None = None
     dynamics_samples: int | None = None
     gp_train_samples: int | None = None
     gp_max_iter: int | None = None
@@ -76,6 +83,7 @@ class UR10DemoConfig:
     control_period: float = 1.0 / 512
     monitor_period: float = 0.008
     reference_bandwidth: float = 6.0
+    switch_rest: float = 1.0
     push_force: float = 80.0
     push_duration: float = 0.8
     push_body: str = "link_3"
@@ -105,8 +113,10 @@ def _check_config(config: UR10DemoConfig) -> None:
                "0 ≤ push_delay and push_delay + push_duration < hold_time [s]"),
               ("threshold_margin", config.threshold_margin >= 1.0, "≥ 1"),
               ("current_noise_std", config.current_noise_std >= 0, "≥ 0 A"),
+              ("switch_rest", config.switch_rest >= 0, "≥ 0 s"),
               ("rest_range", len(config.rest_range) == 2 and 0 < config.rest_range[0] <= config.rest_range[1],
                "[low, high] with 0 < low ≤ high [s]"),
+              ("dynamics_waypoints", config.dynamics_waypoints >= 2, "≥ 2"),
               ("kinematics.camera", config.kinematics.camera == "rendered", "'rendered'"),
               ("kinematics.waypoints", config.kinematics.waypoints >= 2, "≥ 2"),
               ("kinematics.targets", config.kinematics.targets >= 1, "≥ 1")]

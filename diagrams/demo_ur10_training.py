@@ -1,9 +1,12 @@
 """Training the UR10 demo's models, or loading them from a cache (see `robogp.diagrams.demo_ur10`).
 
 The feed-forward (GIP with its friction option) learns K_eq i [N·m] from PD motion on
-sinusoids about the way-point region; the monitor's FC current model learns from the
-same robot under GIP + PD on collision-free way-points with rests, the references passed
-through the demo's filter. Everything is trained by marginal likelihood (L-BFGS-B).
+sinusoids about the way-point region and on filtered random way-points of it: on the
+sinusoids alone (independent joints, never at rest) it extrapolated badly to the demo's
+way-points, where all joints start, accelerate and stop together (joint 6: 5 N·m RMS
+error on a torque of 3 N·m RMS, worse than no feed-forward; with the way-points 1 N·m).
+The monitor's FC current model learns from the same robot under GIP + PD on
+collision-free way-points with rests, the references passed through the demo's filter. Everything is trained by marginal likelihood (L-BFGS-B).
 """
 
 from __future__ import annotations
@@ -53,16 +56,13 @@ def train_ur10_demo_models(config: UR10DemoConfig, cache_dir: Path | None = None
         return cached
     clock = {}
     start = time.perf_counter()
-    sinusoids = random_sinusoids(UR10_WORKSPACE_CENTER, config.position_std, 20,
-                                 config.max_angular_velocity, config.seed + 100)
-    data = generate_dataset("ur10", config.dynamics_seconds, config.seed + 100, config=joint_control_config(config),
-                            current_noise_std=config.current_noise_std, trajectory=sinusoids)
+    q, qd, qdd, tau = dynamics_training_data(config)
     clock["dynamics_data_s"] = time.perf_counter() - start
     start = time.perf_counter()
-    rows = even_subset(data.num_samples, config.dynamics_samples)
+    rows = even_subset(len(q), config.dynamics_samples)
     gip = GIPInverseDynamics(["revolute"] * 6, friction=True, max_iter=config.gp_max_iter,
                              train_samples=config.gp_train_samples, seed=config.seed)
-    gip.fit(data.q[rows], data.qd[rows], data.qdd[rows], motor_torque(data)[rows])
+    gip.fit(q[rows], qd[rows], qdd[rows], tau[rows])
     clock["gip_fit_s"] = time.perf_counter() - start
     start = time.perf_counter()
     reaching = filtered_trajectory(waypoints_with_rests(config, config.seed + 200), config)
@@ -78,6 +78,25 @@ def train_ur10_demo_models(config: UR10DemoConfig, cache_dir: Path | None = None
     if cache_dir is not None:
         _save_models(models, config, Path(cache_dir))
     return models
+
+
+def dynamics_training_data(config: UR10DemoConfig) -> tuple[np.ndarray, ...]:
+    """The feed-forward's data (module docstring): q, q̇, q̈ [rad, rad/s, rad/s²] and
+    K_eq i [N·m] (T, 6) of dynamics_seconds of PD motion on sinusoids followed by PD
+    motion through config.dynamics_waypoints random way-points of the region passed
+    through the demo's reference filter (other seeds than the demo's way-points)."""
+    kin, control = config.kinematics, joint_control_config(config)
+    sinusoids = random_sinusoids(UR10_WORKSPACE_CENTER, config.position_std, 20,
+                                 config.max_angular_velocity, config.seed + 100)
+    on_sinusoids = generate_dataset("ur10", config.dynamics_seconds, config.seed + 100, config=control,
+                                    current_noise_std=config.current_noise_std, trajectory=sinusoids)
+    points = random_waypoints(UR10_WORKSPACE_CENTER, kin.waypoint_span, config.dynamics_waypoints, config.seed + 300)
+    reference = filtered_trajectory(waypoint_trajectory(points, max_joint_speed=kin.max_joint_speed), config)
+    on_waypoints, _ = simulate_with_pushes(reference, [], reference.duration, config=control,
+                                           current_noise_std=config.current_noise_std, seed=config.seed + 300)
+    runs = (on_sinusoids, on_waypoints)
+    return (*(np.concatenate([getattr(run, name) for run in runs]) for name in ("q", "qd", "qdd")),
+            np.concatenate([motor_torque(run) for run in runs]))
 
 
 def waypoints_with_rests(config: UR10DemoConfig, seed: int) -> QuinticWaypoints:

@@ -17,7 +17,7 @@ from robogp.models.robots import ur10_urdf_text
 # xi_o = 0.08 rad), one target, small GPs.
 TINY = UR10DemoConfig(
     quick=True, kinematics=replace(QUICK_KINEMATICS, targets=1, settle_time=2.5),
-    dynamics_seconds=10.0, dynamics_samples=600, gp_train_samples=200, gp_max_iter=15, monitor_waypoints=5,
+    dynamics_seconds=10.0, dynamics_waypoints=15, dynamics_samples=600, gp_train_samples=200, gp_max_iter=15, monitor_waypoints=5,
     monitor_samples=300, monitor_train_samples=100, monitor_max_iter=8, fk_test_samples=20,
     hold_time=1.6, push_delay=0.4, push_duration=0.6)
 
@@ -44,6 +44,14 @@ def test_gip_plus_pd_tracks_the_waypoints_and_the_controller_approaches_the_targ
         assert np.linalg.norm(run["error"][:3]) < 0.1, run
     fk = result["fk_error"]
     assert (np.array(fk["position_median_abs_m"]) < 0.25 * np.array(fk["position_std_m"])).all(), fk
+
+
+def test_gip_plus_pd_tracks_every_joint_better_than_pd_alone_on_the_same_reference(tiny_run):
+    tracking = tiny_run[0]["tracking"]
+    with_feedforward = np.array(tracking["waypoints_rmse_per_joint_rad"])
+    pd_only = np.array(tracking["pd_only_waypoints_rmse_per_joint_rad"])
+    assert (with_feedforward < pd_only).all(), (with_feedforward, pd_only)
+    assert tracking["waypoints_rmse_rad"] < 0.5 * tracking["pd_only_waypoints_rmse_rad"], tracking
 
 
 def test_the_monitor_flags_the_push_inside_its_window_and_not_while_holding_before_it(tiny_run):
