@@ -30,20 +30,24 @@ from robogp.diagrams.montecarlo import json_default
 @dataclass(frozen=True)
 class DemoOptions:
     """quick: the few-minute size (the default of ``robogp demo``); out: the results
-    folder; meshcat: write the Meshcat recordings."""
+    folder; meshcat: write the Meshcat recordings; ur10, cartpole: configs that replace
+    the quick or full ones."""
 
     quick: bool = True
     out: Path = Path("results")
     meshcat: bool = True
+    ur10: UR10DemoConfig | None = None
+    cartpole: CartPoleDemoConfig | None = None
 
 
 def run_demo(options: DemoOptions, command: str = "robogp demo") -> Path:
     """Runs both demos, writes ``out/demo.json`` and ``out/report.md``; returns the report's path."""
     options.out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    results = {"ur10": run_ur10_demo(UR10DemoConfig(quick=options.quick), options.out, meshcat=options.meshcat),
-               "cartpole": run_cartpole_demo(CartPoleDemoConfig(quick=options.quick), options.out,
-                                             meshcat=options.meshcat)}
+    ur10 = options.ur10 or UR10DemoConfig(quick=options.quick)
+    cartpole = options.cartpole or CartPoleDemoConfig(quick=options.quick)
+    results = {"ur10": run_ur10_demo(ur10, options.out, meshcat=options.meshcat),
+               "cartpole": run_cartpole_demo(cartpole, options.out, meshcat=options.meshcat)}
     document = {"command": command, "quick": options.quick, "results": results,
                 "versions": package_versions(), "wall_time_s": time.perf_counter() - start}
     (options.out / "demo.json").write_text(json.dumps(document, indent=2, default=json_default) + "\n")

@@ -1,9 +1,14 @@
 """Shared test fixtures."""
 
+import json
 import re
+from dataclasses import replace
 
 import pytest
 import torch
+
+from robogp.diagrams.demo import DemoOptions, run_demo
+from robogp.diagrams.demo_ur10 import QUICK_KINEMATICS, UR10DemoConfig
 
 
 def docstring_ports(system_class) -> tuple[list[str], list[str]]:
@@ -39,3 +44,29 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(previous)
+
+
+# The UR10 demo on its quick way-points (about 400 frames of 640 × 480 px; the structure
+# needs about 300 at xi_o = 0.08 rad), one target, small GPs.
+TINY_UR10_DEMO = UR10DemoConfig(
+    quick=True, kinematics=replace(QUICK_KINEMATICS, targets=1, settle_time=2.5),
+    dynamics_seconds=10.0, dynamics_waypoints=15, dynamics_samples=600, gp_train_samples=200, gp_max_iter=15,
+    monitor_waypoints=5, monitor_samples=300, monitor_train_samples=100, monitor_max_iter=8, fk_test_samples=20,
+    hold_time=1.6, push_delay=0.4, push_duration=0.6)
+
+
+@pytest.fixture(scope="session")
+def tiny_ur10_demo_config() -> UR10DemoConfig:
+    return TINY_UR10_DEMO
+
+
+@pytest.fixture(scope="session")
+def demo_document(tmp_path_factory):
+    """One `run_demo` (TINY_UR10_DEMO, the quick cart-pole, Meshcat on) for every demo test:
+    (the demo.json document, the results folder)."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    out = tmp_path_factory.mktemp("demo")
+    report = run_demo(DemoOptions(quick=True, out=out, ur10=TINY_UR10_DEMO))
+    torch.set_num_threads(previous)
+    return json.loads((report.parent / "demo.json").read_text()), out

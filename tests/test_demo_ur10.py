@@ -6,26 +6,18 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from robogp.diagrams.demo_ur10 import QUICK_KINEMATICS, UR10DemoConfig, run_ur10_demo, train_ur10_demo_models
+from robogp.diagrams.demo_ur10 import QUICK_KINEMATICS, UR10DemoConfig, train_ur10_demo_models
 from robogp.diagrams.demo_ur10_config import filtered_trajectory
 from robogp.diagrams.demo_ur10_training import waypoints_with_rests
 from robogp.models.collision import FCCurrentEstimator, MonitorSignals, load_current_estimator
 from robogp.models.dynamics import RigidBodyRegressor
 from robogp.models.robots import ur10_urdf_text
 
-# The quick way-points (about 400 frames of 640 × 480 px; the structure needs about 300 at
-# xi_o = 0.08 rad), one target, small GPs.
-TINY = UR10DemoConfig(
-    quick=True, kinematics=replace(QUICK_KINEMATICS, targets=1, settle_time=2.5),
-    dynamics_seconds=10.0, dynamics_waypoints=15, dynamics_samples=600, gp_train_samples=200, gp_max_iter=15, monitor_waypoints=5,
-    monitor_samples=300, monitor_train_samples=100, monitor_max_iter=8, fk_test_samples=20,
-    hold_time=1.6, push_delay=0.4, push_duration=0.6)
-
-
 @pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory, one_torch_thread):
-    out = tmp_path_factory.mktemp("demo")
-    return run_ur10_demo(TINY, out, meshcat=True), out
+def tiny_run(demo_document):
+    """The UR10 part of the session's demo run (conftest: TINY_UR10_DEMO) and its folder."""
+    document, out = demo_document
+    return document["results"]["ur10"], out
 
 
 def test_the_camera_and_identifier_find_the_ur10s_six_revolute_joints_in_order(tiny_run):
@@ -70,8 +62,8 @@ def test_the_demo_writes_its_figures_and_the_meshcat_page(tiny_run):
     assert "<html" in (out / "ur10_demo.html").read_text()[:2000].lower()
 
 
-def test_models_saved_with_the_same_config_are_loaded_instead_of_trained(tiny_run):
-    models = train_ur10_demo_models(TINY, cache_dir=tiny_run[1] / "ur10_demo_models")
+def test_models_saved_with_the_same_config_are_loaded_instead_of_trained(tiny_run, tiny_ur10_demo_config):
+    models = train_ur10_demo_models(tiny_ur10_demo_config, cache_dir=tiny_run[1] / "ur10_demo_models")
     assert models.loaded
     assert models.thresholds.values.shape == (6,)
 

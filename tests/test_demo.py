@@ -1,0 +1,44 @@
+"""`robogp demo`: the command line, and the report it writes from real runs of both demos."""
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from robogp.diagrams.cli import build_parser
+from robogp.diagrams.demo import SECTIONS, DemoOptions, run_demo
+
+
+def test_the_demo_command_line_defaults_to_quick_into_results():
+    args = build_parser().parse_args(["demo"])
+    assert (args.full, args.out, args.no_meshcat) == (False, Path("results"), False)
+    args = build_parser().parse_args(["demo", "--full", "--out", "elsewhere", "--no-meshcat"])
+    assert (args.full, args.out, args.no_meshcat) == (True, Path("elsewhere"), True)
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["demo", "--seeds", "3"])
+
+
+def assert_report_filled(out: Path) -> str:
+    """Every section of out/report.md has content, every linked file exists, no missing number."""
+    report = (out / "report.md").read_text()
+    for title, _ in SECTIONS:
+        body = report.split(f"## {title}\n", 1)[1].split("\n## ", 1)[0]
+        assert body.strip(), f"section {title!r} is empty"
+    for link in re.findall(r"\]\(([^)]+)\)", report):
+        assert (out / link).is_file(), f"the report links {link}, which was not written"
+    assert not re.search(r"\b(None|nan)\b", report), report
+    return report
+
+
+def test_the_report_fills_every_section_from_the_two_demos(demo_document):
+    document, out = demo_document
+    assert set(document["results"]) == {"ur10", "cartpole"}
+    assert json.loads((out / "demo.json").read_text())["results"]["ur10"]["structure"]["matches_truth"]
+    report = assert_report_filled(out)
+    assert "matches the UR10" in report and "False positives" in report
+
+
+@pytest.mark.slow
+def test_the_quick_demo_writes_the_report(tmp_path, one_torch_thread):
+    assert_report_filled(run_demo(DemoOptions(quick=True, out=tmp_path)).parent)
