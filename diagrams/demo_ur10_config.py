@@ -86,7 +86,7 @@ class UR10DemoConfig:
     switch_rest: float = 1.0
     push_force: float = 80.0
     push_duration: float = 0.8
-    push_body: str = "link_3"
+    push_body: str = "link_5"
     push_delay: float = 0.75
     hold_time: float = 2.5
     meshcat_period: float = 1.0 / 32
