@@ -9,7 +9,7 @@ results/
   *.png                the figures
   ur10_demo.html       Meshcat recordings (StaticHtml: open in a browser, no server)
   cartpole_demo.html
-  models/              the trained UR10 models, reused by the next run with the same config
+  ur10_demo_models/    the trained UR10 models, reused by the next run with the same config
 ```
 """
 
