@@ -33,7 +33,7 @@ from robogp.diagrams.collision_scenario import (circle_then_rest, joint1_pushes,
 from robogp.models.collision import (ESTIMATORS, CurrentMonitor, MomentumObserver, MonitorSignals,
                                      StepPredictor, collision_flags, detection_summary,
                                      fixed_thresholds, split_rmse, variance_thresholds)
-from robogp.models.collision.estimators import even_subset
+from robogp.models.arrays import even_subset
 from robogp.models.datasets import Dataset, write_dataset
 from robogp.models.drives import UR10_DRIVE
 from robogp.models.dynamics import RigidBodyRegressor

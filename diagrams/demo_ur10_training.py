@@ -26,7 +26,7 @@ from robogp.diagrams.inverse_dynamics_loop import motor_torque
 from robogp.diagrams.kinematics_camera import UR10_WORKSPACE_CENTER
 from robogp.models.collision import (FCCurrentEstimator, MonitorSignals, StepPredictor, Thresholds,
                                      fixed_thresholds, load_current_estimator)
-from robogp.models.collision.estimators import even_subset
+from robogp.models.arrays import even_subset
 from robogp.models.dynamics import GIPInverseDynamics, RigidBodyRegressor, load_gp_estimator
 from robogp.models.kinematics.waypoints import random_waypoints, waypoint_trajectory
 from robogp.models.robots import ur10_urdf_text

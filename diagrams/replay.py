@@ -52,15 +52,10 @@ def replay_dataset(dataset: Dataset, block: LeafSystem, connections: dict[str, s
     replay = builder.AddSystem(DatasetReplay(dataset))
     builder.AddSystem(block)
     for input_name, output_name in connections.items():
-        for system, name, kind in ((block, input_name, "input"), (replay, output_name, "output")):
-            has = system.HasInputPort(name) if kind == "input" else system.HasOutputPort(name)
-            if not has:
-                ports = (system.get_input_port(k) if kind == "input" else system.get_output_port(k)
-                         for k in range(system.num_input_ports() if kind == "input"
-                                        else system.num_output_ports()))
-                raise ValueError(f"connections: {system.get_name() or type(system).__name__} has "
-                                 f"no {kind} port {name!r}; expected one of "
-                                 f"{[port.get_name() for port in ports]}")
+        _check_port(block.HasInputPort(input_name), block, input_name, "input",
+                    [block.get_input_port(k).get_name() for k in range(block.num_input_ports())])
+        _check_port(replay.HasOutputPort(output_name), replay, output_name, "output",
+                    [replay.get_output_port(k).get_name() for k in range(replay.num_output_ports())])
         builder.Connect(replay.GetOutputPort(output_name), block.GetInputPort(input_name))
     period = float(np.median(np.diff(dataset.time)))
     outputs = [block.get_output_port(k) for k in range(block.num_output_ports())
@@ -78,3 +73,9 @@ def replay_dataset(dataset: Dataset, block: LeafSystem, connections: dict[str, s
     wall = time.perf_counter() - start
     result = {name: np.array(values) for name, values in rows.items()}
     return result, wall
+
+
+def _check_port(present: bool, system: LeafSystem, name: str, kind: str, names: list[str]) -> None:
+    if not present:
+        raise ValueError(f"connections: {system.get_name() or type(system).__name__} has no {kind} port "
+                         f"{name!r}; expected one of {names}")

@@ -54,3 +54,12 @@ def like_input(result: torch.Tensor, reference: Any) -> Any:
     if isinstance(reference, torch.Tensor):
         return result
     return result.detach().cpu().numpy()
+
+
+def even_subset(count: int, size: int | None) -> np.ndarray:
+    """`size` indices evenly spaced over range(count) (all when size is None or ≥ count)."""
+    if size is None or size >= count:
+        return np.arange(count)
+    if size < 1:
+        raise ValueError(f"train_samples: expected a positive number of samples, got {size}")
+    return np.linspace(0, count - 1, int(size)).round().astype(np.int64)

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from robogp.models.arrays import even_subset
 from robogp.models.collision.signals import (MonitorSignals, QuasiStaticGate, check_sigma_v,
                                              drive_friction_features)
 from robogp.models.dynamics import RigidBodyRegressor
@@ -227,11 +228,3 @@ def spread(x: torch.Tensor) -> torch.Tensor:
     """Initial RBF lengthscales: each column's standard deviation, at least 1e-4."""
     return x.std(dim=0).clamp_min(1e-4)
 
-
-def even_subset(count: int, size: int | None) -> np.ndarray:
-    """`size` indices evenly spaced over range(count) (all when size is None or ≥ count)."""
-    if size is None or size >= count:
-        return np.arange(count)
-    if size < 1:
-        raise ValueError(f"train_samples: expected a positive number of samples, got {size}")
-    return np.linspace(0, count - 1, int(size)).round().astype(np.int64)

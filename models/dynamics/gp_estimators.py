@@ -23,6 +23,7 @@ from typing import Sequence
 import numpy as np
 import torch
 
+from robogp.models.arrays import even_subset
 from robogp.models.dynamics.base import InverseDynamicsEstimator
 from robogp.models.dynamics.gip import (GIPMean, check_joint_types, gip_feature_count,
                                         gip_features, gip_kernel)
@@ -94,7 +95,7 @@ class GPInverseDynamics(InverseDynamicsEstimator):
         self.gps_ = [self._fit_one(x, y) for x, y in zip(designs, columns)]
 
     def _fit_one(self, x: torch.Tensor, y: torch.Tensor) -> ExactGP:
-        rows = _even_subset(x.shape[0], self.train_samples)
+        rows = torch.as_tensor(even_subset(x.shape[0], self.train_samples))
         gp = ExactGP(self._kernel(x[rows]), noise_std=self.noise_std,
                      min_noise_std=self.min_noise_std).fit(
             x[rows], y[rows], restarts=self.restarts, seed=self.seed, max_iter=self.max_iter)
@@ -266,11 +267,3 @@ ESTIMATOR_TYPES = {kind.__name__: kind for kind in (GIPInverseDynamics, RBFInver
 def _spread(x: torch.Tensor) -> torch.Tensor:
     return x.std(dim=0).clamp_min(1e-3)
 
-
-def _even_subset(count: int, size: int | None) -> torch.Tensor:
-    """`size` indices evenly spaced over range(count) (all when size is None or ≥ count)."""
-    if size is None or size >= count:
-        return torch.arange(count)
-    if size < 1:
-        raise ValueError(f"train_samples: expected a positive number of samples, got {size}")
-    return torch.as_tensor(np.linspace(0, count - 1, int(size)).round().astype(np.int64))
