@@ -21,11 +21,13 @@ from robogp.diagrams.bench import BenchOptions, BenchReport
 from robogp.diagrams.montecarlo import Run, run_monte_carlo
 from robogp.diagrams.volterra_figures import plot_setups, plot_wiener
 from robogp.models.gp.linalg import cholesky_solve, robust_cholesky
-from robogp.models.volterra import fit_percent, fit_volterra, lagged_inputs, spinelli_system, wiener_system
+from robogp.models.volterra import (fit_percent, fit_volterra, lagged_inputs, spinelli_monomials, spinelli_system,
+                                    wiener_system)
 
 SETUP_KERNELS = ("PK", "IPK", "MPK")
 WIENER_KERNELS = ("MPK", "SEDMPK")
 SETUP_TRAIN_STD = {1: 4.0, 2: 1.0}
+TRUE_TERMS = "LS on true terms"  # the reference estimator of experiment 1, beside the kernels
 
 
 @dataclass(frozen=True)
@@ -59,15 +61,30 @@ QUICK = VolterraBenchConfig(samples=300, runs=3, max_iter=60, wiener_samples=400
                             wiener_warm_start=None)
 
 
-def setup_run(setup: int, seed: int, config: dict) -> dict:
-    """One run of experiment 1: PK, IPK and MPK trained and tested on the same data."""
-    cfg = VolterraBenchConfig(**config)
+def setup_data(setup: int, seed: int, cfg: VolterraBenchConfig):
+    """Experiment 1's data of one run: u_train, noisy y_train, u_test and noiseless z_test (T,)."""
     rng = np.random.default_rng([1, setup, cfg.seed, seed])
     u_train = rng.normal(0.0, SETUP_TRAIN_STD[setup], cfg.samples)
     u_test = rng.normal(0.0, cfg.test_std, cfg.samples)
     y_train = spinelli_system(u_train) + rng.normal(0.0, cfg.noise_std, cfg.samples)
-    return _fit_all(SETUP_KERNELS, u_train, y_train, u_test, spinelli_system(u_test),
-                    cfg.memory, cfg.order, seed, dict(max_iter=cfg.max_iter))
+    return u_train, y_train, u_test, spinelli_system(u_test)
+
+
+def setup_run(setup: int, seed: int, config: dict) -> dict:
+    """One run of experiment 1: PK, IPK and MPK trained and tested on the same data."""
+    cfg = VolterraBenchConfig(**config)
+    u_train, y_train, u_test, z_test = setup_data(setup, seed, cfg)
+    return _fit_all(SETUP_KERNELS, u_train, y_train, u_test, z_test, cfg.memory, cfg.order, seed,
+                    dict(max_iter=cfg.max_iter))
+
+
+def true_terms_fit(setup: int, seed: int, cfg: VolterraBenchConfig) -> float:
+    """Fit% of least squares on the 14 monomials of (6.36) and a constant: an estimator told
+    which terms the system has, the reference that no kernel's Fit should be far above."""
+    u_train, y_train, u_test, z_test = setup_data(setup, seed, cfg)
+    design = lambda u: np.column_stack([np.ones(len(u)), spinelli_monomials(u)])
+    coefficients = np.linalg.lstsq(design(u_train), y_train, rcond=None)[0]
+    return fit_percent(z_test, design(u_test) @ coefficients)
 
 
 def wiener_run(order: int, snr_db: float, seed: int, config: dict) -> dict:
@@ -180,8 +197,11 @@ def summarise(runs: list[Run], results: dict, cfg: VolterraBenchConfig) -> dict:
         for kernel, value in result["fit"].items():
             group["fit"].setdefault(kernel, []).append(value)
             group["train_s"].setdefault(kernel, []).append(result["train_s"][kernel])
+        if "setup" in run.args:
+            group["fit"].setdefault(TRUE_TERMS, []).append(
+                true_terms_fit(run.args["setup"], run.args["seed"], VolterraBenchConfig(**run.args["config"])))
     for group in groups.values():
-        group["runs"] = len(next(iter(group["fit"].values())))
+        group["runs"] = len(next(iter(group["train_s"].values())))
         group["median_fit"] = {k: float(np.median(v)) for k, v in group["fit"].items()}
         group["mean_fit"] = {k: float(np.mean(v)) for k, v in group["fit"].items()}
         group["median_train_s"] = {k: float(np.median(v)) for k, v in group["train_s"].items()}
@@ -203,6 +223,7 @@ def headline(metrics: dict, cfg: VolterraBenchConfig) -> dict:
         head[f"runs_setup{setup}"] = group["runs"]
         for kernel in SETUP_KERNELS:
             head[f"setup{setup}_median_fit_{kernel}"] = group["median_fit"].get(kernel, float("nan"))
+        head[f"setup{setup}_median_fit_true_terms_LS"] = group["median_fit"].get(TRUE_TERMS, float("nan"))
     main = groups.get(f"wiener_r3_snr{int(cfg.wiener_snr_db[0])}", empty)
     head["wiener_runs_r3_snr20"] = main["runs"]
     for kernel in WIENER_KERNELS:

@@ -22,13 +22,21 @@ def lagged_inputs(u: np.ndarray, memory: int) -> np.ndarray:
     return windows[:, ::-1].copy()
 
 
+# (6.36) as (coefficient, lags of the monomial): 0.75 u_{k-2}³ is (0.75, (2, 2, 2)).
+SPINELLI_TERMS = ((1.0, (0,)), (0.6, (1,)), (0.35, (2,)), (0.9, (3,)), (0.35, (4,)), (0.2, (5,)),
+                  (0.2, (6,)), (-0.25, (3, 3)), (0.25, (0, 1)), (-1.0, (1, 2)), (0.5, (0, 0)),
+                  (0.5, (0, 2)), (0.5, (1, 3)), (0.75, (2, 2, 2)))
+
+
+def spinelli_monomials(u: np.ndarray) -> np.ndarray:
+    """The 14 monomials of (6.36), one column each in SPINELLI_TERMS' order: (T, 14)."""
+    lag = lagged_inputs(u, 6)  # lag[:, j] = u_{k-j}
+    return np.column_stack([np.prod(lag[:, list(lags)], axis=1) for _, lags in SPINELLI_TERMS])
+
+
 def spinelli_system(u: np.ndarray) -> np.ndarray:
     """The noiseless output z of (6.36): a Volterra series of order 3 and memory 6."""
-    lag = lagged_inputs(u, 6).T  # lag[j] = u_{k-j}
-    return (lag[0] + 0.6 * lag[1] + 0.35 * (lag[2] + lag[4]) - 0.25 * lag[3] ** 2
-            + 0.2 * (lag[5] + lag[6]) + 0.9 * lag[3]
-            + 0.25 * lag[0] * lag[1] + 0.75 * lag[2] ** 3 - lag[1] * lag[2]
-            + 0.5 * (lag[0] ** 2 + lag[0] * lag[2] + lag[1] * lag[3]))
+    return spinelli_monomials(u) @ np.array([coefficient for coefficient, _ in SPINELLI_TERMS])
 
 
 def wiener_system(u: np.ndarray, order: int) -> np.ndarray:
