@@ -2,10 +2,12 @@
 
 import numpy as np
 import pytest
-from scipy.optimize import minimize
+from scipy.optimize import least_squares, minimize
+from scipy.spatial.transform import Rotation
 
 from robogp.models.kinematics import identify_structure, score_all_triplets
-from robogp.models.kinematics.triplets import prismatic_fit
+from robogp.models.kinematics.poses import rot_z, rotation_to_ypr, wrap_angle, ypr_to_rotation
+from robogp.models.kinematics.triplets import _solve_angles, prismatic_fit
 from robogp.models.robots import random_chain
 
 
@@ -40,6 +42,41 @@ def test_identified_structure_equals_ground_truth_on_noiseless_random_chains(see
     assert structure.identified, structure.reason
     assert found(structure) == truth(chain)
     assert structure.residuals and structure.num_samples == 50
+
+
+@pytest.mark.parametrize("seed", [0, 5, 9])
+def test_noisy_random_chains_give_the_true_structure(seed):
+    chain, poses, q = chain_data(6, seed)
+    rng = np.random.default_rng([seed, 1])
+    noisy = poses.copy()                                   # the bench's ideal-camera noise: 2 mm, 0.01 rad
+    noisy[..., :3, 3] += rng.normal(0.0, 0.002, poses.shape[:2] + (3,))
+    rotations = Rotation.from_rotvec(rng.normal(0.0, 0.01, (poses.shape[0] * poses.shape[1], 3))).as_matrix()
+    noisy[..., :3, :3] = rotations.reshape(poses.shape[:2] + (3, 3)) @ poses[..., :3, :3]
+    structure = identify_structure(noisy, q, xi_t=0.02, xi_o=0.1, seed=seed)
+    assert structure.identified, structure.reason
+    assert found(structure) == truth(chain)
+
+
+def _noisy_revolute_rotations(seed, frames=60):
+    rng = np.random.default_rng(seed)
+    o1, o2, q = rng.uniform(-3, 3, 3), rng.uniform(-3, 3, 3), rng.uniform(-3, 3, frames)
+    noise = ypr_to_rotation(rng.normal(0.0, 0.05, (frames, 3)))
+    return ypr_to_rotation(o1) @ rot_z(q) @ ypr_to_rotation(o2) @ noise, q, np.concatenate([o1, o2])
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_nonlinear_solve_reaches_the_minimum_a_finite_difference_solve_reaches(seed):
+    R, q, theta = _noisy_revolute_rotations(seed)
+    guess = theta + 0.2
+    measured = rotation_to_ypr(R)
+
+    def residuals(t):                                      # (2.19) written out directly
+        return wrap_angle(measured - rotation_to_ypr(ypr_to_rotation(t[:3]) @ rot_z(q) @ ypr_to_rotation(t[3:]))).ravel()
+
+    reference = least_squares(residuals, guess, method="lm")        # scipy's own finite differences
+    _, score = _solve_angles(R, q, guess)
+    assert score == pytest.approx(np.sqrt(np.mean(reference.fun ** 2)), rel=1e-6)
+    assert score < 0.1                                     # the noise is 0.05 rad per angle
 
 
 def test_the_pair_of_tests_classifies_every_triplet_of_a_chain():

@@ -15,7 +15,7 @@ from itertools import combinations
 import numpy as np
 
 from .poses import check_marker_poses
-from .triplets import TripletResidual, score_triplet
+from .triplets import TripletResidual, marker_pair, score_triplet
 
 MIN_MOTION = 1e-6                  # a joint whose range is below this never moved [rad or m]
 
@@ -69,9 +69,9 @@ def identify_structure(marker_poses, q, xi_t: float = 0.02, xi_o: float = 0.1, *
     rng = np.random.default_rng(seed)
     markers, joints, types, residuals = [base], [], [], []
     while len(joints) < q.shape[1]:
-        scores = [score_triplet(poses, seen, q, markers[-1], m, k, xi_t, xi_o, xi_r, starts=starts, rng=rng)
-                  for m in range(poses.shape[1]) if m not in markers
-                  for k in range(q.shape[1]) if k not in joints]
+        pairs = [marker_pair(poses, seen, markers[-1], m) for m in range(poses.shape[1]) if m not in markers]
+        scores = [score_triplet(pair, q, k, xi_t, xi_o, xi_r, starts=starts, rng=rng)
+                  for pair in pairs for k in range(q.shape[1]) if k not in joints]
         residuals.extend(scores)
         passed = [s for s in scores if s.verdict != "none"]
         if len(passed) != 1:
@@ -92,8 +92,9 @@ def score_all_triplets(marker_poses, q, xi_t: float = 0.02, xi_o: float = 0.1, *
     q = check_joint_signals(q, poses.shape[0])
     xi_r = xi_o ** 2 if xi_r is None else xi_r
     rng = np.random.default_rng(seed)
-    return [score_triplet(poses, seen, q, i1, i2, k, xi_t, xi_o, xi_r, every_test=True, starts=starts, rng=rng)
-            for i1, i2 in combinations(range(poses.shape[1]), 2) for k in range(q.shape[1])]
+    pairs = [marker_pair(poses, seen, i1, i2) for i1, i2 in combinations(range(poses.shape[1]), 2)]
+    return [score_triplet(pair, q, k, xi_t, xi_o, xi_r, every_test=True, starts=starts, rng=rng)
+            for pair in pairs for k in range(q.shape[1])]
 
 
 def check_joint_signals(q, num_frames: int) -> np.ndarray:

@@ -20,10 +20,10 @@ from scipy.spatial.transform import Rotation
 from .poses import relative_poses, rot_z, rotation_to_ypr, wrap_angle, ypr_to_rotation
 
 NOT_EVALUATED = float("nan")
-FD_STEP = 1e-7                     # finite-difference step of the (2.19) Jacobian [rad]
 ENTRY_ROWS, ENTRY_COLUMNS = [0, 1, 2, 2, 2], [0, 0, 0, 1, 2]   # R11, R21, R31, R32, R33 of (2.20)
 SEARCH_FRAMES = 200                # frames the starts of (2.19) are solved on, before the refinement
 REPEAT_TOLERANCE = 1e-4           # two starts at this relative f_r difference found the same minimum
+SOLVER_TOLERANCE = 1e-6           # relative change of the sum of squares and of the angles that ends a solve
 
 
 @dataclass(frozen=True)
@@ -106,32 +106,62 @@ def revolute_nonlinear_fit(R: np.ndarray, q: np.ndarray, starts: int = 4,
 
 def _solve_angles(R: np.ndarray, q: np.ndarray, guess: np.ndarray) -> tuple[np.ndarray, float]:
     """The local least-squares solution of (2.19) from `guess` (6,), and its f_r [rad]."""
-    measured, cos_q, sin_q = rotation_to_ypr(R), np.cos(q), np.sin(q)
+    measured, basis = rotation_to_ypr(R), np.stack([np.cos(q), np.sin(q), np.ones_like(q)], 1)   # (T, 3)
 
-    def residuals(thetas):                                   # (P, 6) -> (P, 3T), batched
-        entries = _chain_entries(ypr_to_rotation(thetas[:, :3]), ypr_to_rotation(thetas[:, 3:]), cos_q, sin_q)
-        return wrap_angle(measured - _ypr_of_entries(entries)).reshape(len(thetas), -1)
+    def residuals(theta):                                    # (6,) -> (3T,)
+        R1, R2 = ypr_to_rotation(theta.reshape(2, 3))
+        entries = basis @ _entry_coefficients(R1[ENTRY_ROWS], R2[:, ENTRY_COLUMNS]).T     # (T, 5)
+        return wrap_angle(measured - _ypr_of_entries(entries)).ravel()
 
-    def jacobian(theta):                                     # forward differences in one batch
-        values = residuals(theta + np.vstack([np.zeros(6), FD_STEP * np.eye(6)]))
-        return wrap_angle(values[1:] - values[0]).T / FD_STEP
+    def jacobian(theta):                                     # (3T, 6), analytic
+        (R1, R2), (dR1, dR2) = ypr_to_rotation(theta.reshape(2, 3)), _rotation_derivatives(theta)
+        u, v = R1[ENTRY_ROWS], R2[:, ENTRY_COLUMNS]                                        # (5, 3), (3, 5)
+        coefficients = _entry_coefficients(u, v)                                           # (5, 3)
+        derivatives = np.concatenate([_entry_coefficients(dR1[:, ENTRY_ROWS], v),
+                                      _entry_coefficients(u, dR2[:, :, ENTRY_COLUMNS])])   # (6, 5, 3)
+        d_entries = (derivatives.reshape(30, 3) @ basis.T).reshape(6, 5, -1)                # (6, 5, T)
+        return -_ypr_jacobian(basis @ coefficients.T, d_entries.transpose(2, 1, 0)).reshape(-1, 6)
 
-    solution = least_squares(lambda theta: residuals(theta[None])[0], guess, jac=jacobian,
-                             method="lm" if q.size >= 2 else "trf")
+    solution = least_squares(residuals, guess, jac=jacobian, method="lm" if q.size >= 2 else "trf",
+                             ftol=SOLVER_TOLERANCE, xtol=SOLVER_TOLERANCE)
     return solution.x, rms(solution.fun)
 
 
-def _chain_entries(R1: np.ndarray, R2: np.ndarray, cos_q: np.ndarray, sin_q: np.ndarray) -> np.ndarray:
-    """Entries R11, R21, R31, R32, R33 (P, T, 5) of R1 R_z(q_t) R2 for R1, R2 (P, 3, 3).
+def _entry_coefficients(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The constants [a, b, c] (…, 5, 3) of the entries R11, R21, R31, R32, R33 of
+    R₁ R_z(q) R₂ = a cos q + b sin q + c, from u = R₁'s rows (…, 5, 3) and v = R₂'s columns (…, 3, 5).
 
-    R_z(q) = cos q (e₁e₁ᵀ + e₂e₂ᵀ) + sin q (e₂e₁ᵀ − e₁e₂ᵀ) + e₃e₃ᵀ, so each entry is
-    a_ij cos q_t + b_ij sin q_t + c_ij with constants a, b, c: O(T) work, no T products.
+    R_z(q) = cos q (e₁e₁ᵀ + e₂e₂ᵀ) + sin q (e₂e₁ᵀ − e₁e₂ᵀ) + e₃e₃ᵀ, so a = u₁v₁ + u₂v₂,
+    b = u₂v₁ − u₁v₂, c = u₃v₃: the (T, 5) entries are one product with [cos q, sin q, 1].
+    Linear in u and in v, so it also maps ∂u or ∂v to the derivatives of [a, b, c].
     """
-    u, v = R1[:, ENTRY_ROWS], R2[:, :, ENTRY_COLUMNS]                      # (P, 5, 3), (P, 3, 5)
-    a = u[:, :, 0] * v[:, 0] + u[:, :, 1] * v[:, 1]
-    b = u[:, :, 1] * v[:, 0] - u[:, :, 0] * v[:, 1]
-    c = u[:, :, 2] * v[:, 2]
-    return a[:, None] * cos_q[None, :, None] + b[:, None] * sin_q[None, :, None] + c[:, None]
+    u0, u1, u2 = u[..., 0], u[..., 1], u[..., 2]
+    v0, v1, v2 = v[..., 0, :], v[..., 1, :], v[..., 2, :]
+    return np.stack([u0 * v0 + u1 * v1, u1 * v0 - u0 * v1, u2 * v2], -1)
+
+
+def _rotation_derivatives(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """∂R(o)/∂[γ, β, α] (3, 3, 3) of R = R_z(γ) R_y(β) R_x(α) for o₁ = θ[:3] and o₂ = θ[3:]:
+    [e_z]× R, R_z [e_y]× R_y R_x and R [e_x]×."""
+    out = []
+    for gamma, beta, alpha in theta.reshape(2, 3):
+        Rz, Ry, Rx = ypr_to_rotation([[gamma, 0, 0], [0, beta, 0], [0, 0, alpha]])
+        R = Rz @ Ry @ Rx
+        out.append(np.stack([_HAT[2] @ R, Rz @ _HAT[1] @ Ry @ Rx, R @ _HAT[0]]))
+    return out[0], out[1]
+
+
+_HAT = np.array([np.cross(np.eye(3)[i], np.eye(3)).T for i in range(3)])     # [e_x]×, [e_y]×, [e_z]×: [w]× v = w × v
+
+
+def _ypr_jacobian(r: np.ndarray, dr: np.ndarray) -> np.ndarray:
+    """∂[γ, β, α]/∂θ (T, 3, P) of (2.20) from the entries r (T, 5) and their derivatives dr (T, 5, P)."""
+    h = np.hypot(r[:, 3], r[:, 4])
+    dh = (r[:, 3, None] * dr[:, 3] + r[:, 4, None] * dr[:, 4]) / h[:, None]
+    yaw = (r[:, 0, None] * dr[:, 1] - r[:, 1, None] * dr[:, 0]) / (r[:, 0] ** 2 + r[:, 1] ** 2)[:, None]
+    pitch = (-h[:, None] * dr[:, 2] + r[:, 2, None] * dh) / (h ** 2 + r[:, 2] ** 2)[:, None]
+    roll = (r[:, 4, None] * dr[:, 3] - r[:, 3, None] * dr[:, 4]) / (r[:, 3] ** 2 + r[:, 4] ** 2)[:, None]
+    return np.stack([yaw, pitch, roll], axis=1)
 
 
 def _ypr_of_entries(r: np.ndarray) -> np.ndarray:
@@ -155,28 +185,56 @@ def _axis_start(R: np.ndarray, q: np.ndarray) -> np.ndarray:
     return np.concatenate([rotation_to_ypr(R1), rotation_to_ypr(R2)])
 
 
-def score_triplet(poses: np.ndarray, seen: np.ndarray, q: np.ndarray, i1: int, i2: int, k: int,
-                 xi_t: float, xi_o: float, xi_r: float, *, every_test: bool = False,
-                 starts: int = 4, rng: np.random.Generator | None = None) -> TripletResidual:
+@dataclass(frozen=True)
+class MarkerPair:
+    """What the three tests share for one marker pair (M_marker_1, M_marker_2), whatever the joint.
+
+    both (T,): frames where both markers are seen; l (N, 3) [m], R (N, 3, 3): the relative
+    pose of M_marker_2 in M_marker_1 on those N frames; rotation_variance: the largest
+    variance of an entry of R [1]; revolute_linear: f_r of (2.18) [m] (inf below 2 frames).
+    """
+
+    marker_1: int
+    marker_2: int
+    both: np.ndarray
+    l: np.ndarray
+    R: np.ndarray
+    rotation_variance: float
+    revolute_linear: float
+
+    @property
+    def frames(self) -> int:
+        return len(self.l)
+
+
+def marker_pair(poses: np.ndarray, seen: np.ndarray, i1: int, i2: int) -> MarkerPair:
+    """The MarkerPair of markers i1, i2 from poses (T, M, 4, 4) [m] and their mask seen (T, M)."""
+    both = seen[:, i1] & seen[:, i2]
+    l, R = relative_poses(poses[both, i1], poses[both, i2])
+    if len(l) < 2:
+        return MarkerPair(i1, i2, both, l, R, np.inf, np.inf)
+    _, linear = revolute_linear_fit(l, R)
+    return MarkerPair(i1, i2, both, l, R, float(R.reshape(-1, 9).var(axis=0).max()), linear)
+
+
+def score_triplet(pair: MarkerPair, q: np.ndarray, k: int, xi_t: float, xi_o: float, xi_r: float, *,
+                 every_test: bool = False, starts: int = 4, rng: np.random.Generator | None = None) -> TripletResidual:
     """Runs the tests of Fig. 2.3 on (M_i1, M_i2, q_k) over the frames where both are seen.
 
-    poses (T, M, 4, 4), seen (T, M), q (T, J), checked by the caller. Prismatic if
+    pair: the markers' MarkerPair; q (T, J), checked by the caller. Prismatic if
     f_r(2.17) < xi_t [m] and the rotation variance < xi_r; else revolute if f_r(2.18) <
     xi_t and f_r(2.19) < xi_o [rad]. The non-linear test runs only after a passed linear
     one, unless `every_test` (all three scores, for confusion matrices).
     """
-    both = seen[:, i1] & seen[:, i2]
-    frames = int(both.sum())
+    i1, i2, frames = pair.marker_1, pair.marker_2, pair.frames
     if frames < 2:
         return TripletResidual(i1, i2, k, frames, np.inf, np.inf, np.inf, np.inf, "none")
-    l, R = relative_poses(poses[both, i1], poses[both, i2])
-    qk = q[both, k]
-    _, prismatic = prismatic_fit(l, qk)
-    rotation_variance = float(R.reshape(frames, 9).var(axis=0).max())
-    _, linear = revolute_linear_fit(l, R)
+    qk = q[pair.both, k]
+    _, prismatic = prismatic_fit(pair.l, qk)
+    rotation_variance, linear = pair.rotation_variance, pair.revolute_linear
     nonlinear = NOT_EVALUATED
     if every_test or linear < xi_t:
-        _, nonlinear = revolute_nonlinear_fit(R, qk, starts, rng, good_enough=xi_o)
+        _, nonlinear = revolute_nonlinear_fit(pair.R, qk, starts, rng, good_enough=xi_o)
     if prismatic < xi_t and rotation_variance < xi_r:
         verdict = "prismatic"
     elif linear < xi_t and nonlinear < xi_o:
