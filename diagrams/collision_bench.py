@@ -28,8 +28,9 @@ from robogp.diagrams.bench import BenchOptions, BenchReport
 from robogp.diagrams.collision_figures import plot_detection_ratio, plot_monitoring, plot_rmse_bars
 from robogp.diagrams.collision_scenario import (circle_then_rest, joint1_pushes,
                                                 push_joint_torques, random_link_pushes,
-                                                reaching_with_rests, replay_monitor,
+                                                reaching_with_rests,
                                                 scenario_config, simulate_with_pushes)
+from robogp.diagrams.replay import COLLISION_MONITOR_INPUTS, replay_dataset
 from robogp.models.collision import (ESTIMATORS, CurrentMonitor, MomentumObserver, MonitorSignals,
                                      StepPredictor, collision_flags, detection_summary,
                                      fixed_thresholds, split_rmse, variance_thresholds)
@@ -246,7 +247,7 @@ def evaluate(cfg: CollisionBenchConfig, data: dict, out: Path, clock: dict) -> B
             ratios[name] = (np.abs(signal) / bounds[name]).max(axis=1)
         block = CollisionMonitor(CurrentMonitor(StepPredictor(models["FC"]), thresholds["FC"]), period=0.008)
         cpu = time.process_time()
-        outputs, replay_wall = replay_monitor(block, scene)
+        outputs, replay_wall = replay_dataset(scene, block, COLLISION_MONITOR_INPUTS)
         replay_cpu = time.process_time() - cpu
         replay[key] = {"wall_s": replay_wall, "steps": scene.num_samples,
                        "max_abs_estimate_diff_A": float(np.abs(outputs["estimated_current"] - scene_est["FC"]).max()),

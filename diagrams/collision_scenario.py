@@ -13,8 +13,8 @@
   links at their centres of mass, the tangent direction tilted by a random angle.
 
 The measured current is the drive's current plus Gaussian measurement noise (the loop
-itself runs on the noiseless one). `replay_monitor` runs a CollisionMonitor on recorded
-signals, the analysis path of the design: the same block, fed by a trajectory source.
+itself runs on the noiseless one). A CollisionMonitor runs on the recorded signals by
+`robogp.diagrams.replay.replay_dataset`.
 """
 
 from __future__ import annotations
@@ -27,9 +27,6 @@ from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
-from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Demultiplexer, LogVectorOutput, TrajectorySource
-from pydrake.trajectories import PiecewisePolynomial
 
 from robogp.diagrams.robot_diagram import add_model_file
 from robogp.diagrams.simulation import _dataset, _set_initial_state
@@ -39,7 +36,6 @@ from robogp.models.datasets import Dataset
 from robogp.models.robots import UR10_Q_REF, ur10_urdf
 from robogp.models.trajectories import (QuinticWaypoints, cartesian_circle,
                                         random_hemisphere_waypoints)
-from robogp.systems.collision_monitor import CollisionMonitor
 
 PUSH_LINKS = ("link_2", "link_3", "link_4", "link_5", "link_6")
 
@@ -240,39 +236,3 @@ def _spatial_force(body, point, force: np.ndarray) -> ExternallyAppliedSpatialFo
     applied.p_BoBq_B = np.asarray(point, dtype=np.float64)
     applied.F_Bq_W = SpatialForce(np.zeros(3), force)
     return applied
-
-
-def replay_monitor(monitor: CollisionMonitor, data: Dataset) -> tuple[dict[str, np.ndarray], float]:
-    """Runs `monitor` on the recorded signals of `data` (a zero-order hold of each sample
-    from half a period before its time, the sample times as measurement_time; the monitor
-    updates at the sample times); returns its outputs at each sample time
-    (name → (T, size)) and the wall time of the simulation [s]."""
-    builder = DiagramBuilder()
-    n = data.num_joints
-    signals = [data.q, data.qd, data.qdd, data.position_error, data.velocity_error,
-               data.commanded_current, data.motor_current, data.time[:, None]]
-    values = np.hstack(signals)
-    period = float(np.median(np.diff(data.time)))
-    times = np.append(data.time, data.time[-1] + period) - 0.5 * period  # robust to round-off
-    source = builder.AddSystem(TrajectorySource(
-        PiecewisePolynomial.ZeroOrderHold(times, np.vstack([values, values[-1:]]).T)))
-    split = builder.AddSystem(Demultiplexer([n] * 7 + [1]))
-    builder.AddSystem(monitor)
-    builder.Connect(source.get_output_port(), split.get_input_port())
-    for k in range(8):
-        builder.Connect(split.get_output_port(k), monitor.get_input_port(k))
-    names = [monitor.get_output_port(k).get_name() for k in range(monitor.num_output_ports())]
-    loggers = {name: LogVectorOutput(monitor.GetOutputPort(name), builder, period) for name in names}
-    diagram = builder.Build()
-    simulator = Simulator(diagram)
-    simulator.get_mutable_context().SetTime(float(data.time[0]))
-    simulator.Initialize()
-    start = time.perf_counter()
-    simulator.AdvanceTo(float(data.time[-1]) + 1.5 * period)
-    wall = time.perf_counter() - start
-    context = simulator.get_context()
-    outputs = {}
-    for name, logger in loggers.items():                  # a log at t shows the update before t
-        log = logger.FindLog(context)
-        outputs[name] = log.data().T[np.searchsorted(log.sample_times(), data.time + 0.5 * period)]
-    return outputs, wall

@@ -6,7 +6,6 @@ import pytest
 
 from robogp.models.collision import (ESTIMATORS, CurrentMonitor, MonitorSignals, StepPredictor,
                                      fixed_thresholds)
-from robogp.models.datasets import Dataset
 from robogp.models.dynamics import RigidBodyRegressor
 from robogp.models.robots import ur10_urdf_text
 from robogp.systems.collision_monitor import SIGNAL_PORTS, CollisionMonitor
@@ -105,17 +104,25 @@ def test_bad_construction_is_refused(monitor):
         CollisionMonitor(monitor[0], PERIOD, max_age=-1.0)
 
 
-def test_the_replay_diagram_runs_the_block_on_recorded_samples(monitor):
-    from robogp.diagrams.collision_scenario import replay_monitor
+def test_the_block_on_a_replayed_push_scenario_equals_the_batch_prediction_at_every_sample():
+    from robogp.diagrams.collision_scenario import circle_then_rest, joint1_pushes, simulate_with_pushes
+    from robogp.diagrams.replay import COLLISION_MONITOR_INPUTS, replay_dataset
+    from robogp.diagrams.ur10 import UR10Config
 
-    model, signals, current = monitor
-    count = 12
-    rows = signals.rows(slice(0, count))
-    data = Dataset(time=PERIOD * np.arange(count), q=rows.q, qd=rows.qd, qdd=rows.qdd,
-                   tau=np.zeros((count, 6)), motor_current=current[:count],
-                   commanded_current=rows.commanded_current, position_error=rows.position_error,
-                   velocity_error=rows.velocity_error, friction_torque=np.zeros((count, 6)))
-    outputs, _ = replay_monitor(CollisionMonitor(model, PERIOD), data)
-    expected = np.vstack([model(rows.rows([k]), current[k]).estimate for k in range(count)])
-    assert np.allclose(outputs["estimated_current"], expected)
-    assert (outputs["valid"] == 1.0).all()
+    circle = circle_then_rest(UR10Config(), revolutions=0.05)
+    train, _ = simulate_with_pushes(circle, [], 1.5, current_noise_std=0.02, seed=1)
+    model = ESTIMATORS["FC"](RigidBodyRegressor(ur10_urdf_text(markers=False)), max_iter=3,
+                             train_samples=60).fit(MonitorSignals.from_dataset(train), train.motor_current)
+    scene, _ = simulate_with_pushes(circle, joint1_pushes(circle, [0.5], seed=0), 1.5,
+                                    current_noise_std=0.02, seed=2)
+    signals = MonitorSignals.from_dataset(scene)
+    batch = model.predict(signals, return_var=False)
+    thresholds = fixed_thresholds(train.motor_current, model.predict(
+        MonitorSignals.from_dataset(train), return_var=False))
+    block = CollisionMonitor(CurrentMonitor(StepPredictor(model), thresholds), PERIOD)
+    outputs, _ = replay_dataset(scene, block, COLLISION_MONITOR_INPUTS)
+    assert np.abs(np.diff(batch, axis=0)).max() > 0.05           # one sample late would show
+    np.testing.assert_allclose(outputs["estimated_current"], batch, rtol=0, atol=1e-6)  # round-off
+    flags = (np.abs(scene.motor_current - batch) >= thresholds.values).any(axis=1)
+    np.testing.assert_array_equal(outputs["collision"][:, 0] > 0.5, flags)
+    assert flags.any() and (outputs["valid"] == 1.0).all()
