@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from robogp.models.collision import CurrentMonitor, MonitorSignals
+from robogp.models.collision import CurrentMonitor
 
 SIGNAL_PORTS = ("joint_position", "joint_velocity", "joint_acceleration", "position_error",
                 "velocity_error", "commanded_current")
@@ -67,7 +67,8 @@ class CollisionMonitor(LeafSystem):
             self.DeclareStateOutputPort(name, state)
 
     def _measurement(self, context):
-        """(signals, current) of this update, or None when the measurement is invalid."""
+        """(x = [q, q̇, q̈, e_q, ė_q, i_c] (6n,), current (n,)) of this update, or None when
+        the measurement is invalid."""
         ports = [*self._signals, self._current]
         if not all(port.HasValue(context) for port in ports):
             return None
@@ -78,8 +79,7 @@ class CollisionMonitor(LeafSystem):
             taken = self._time.Eval(context)[0]
             if not (np.isfinite(taken) and context.get_time() - taken <= self._max_age):
                 return None
-        n = self._monitor.num_joints
-        return MonitorSignals.from_vector(np.concatenate(values[:-1]), n), values[-1]
+        return np.concatenate(values[:-1]), values[-1]
 
     def _update(self, context, discrete_state):
         def write(name, value):

@@ -44,6 +44,7 @@ class CurrentEstimator:
     ``gps_`` (one ExactGP a joint), ``offset_`` and ``scale_`` (n,) [A]."""
 
     name = ""
+    np_blocks = 0           # how many blocks of x̄ = [q, q̇, q̈, e_q, ė_q, i_c] the NP part reads
 
     def __init__(self, regressor: RigidBodyRegressor, *, noise_std: float = 0.05,
                  max_iter: int = 100, train_samples: int | None = 1000, seed: int = 0):
@@ -72,7 +73,9 @@ class CurrentEstimator:
         return designs
 
     def np_inputs(self, signals: MonitorSignals) -> np.ndarray:
-        return np.empty((signals.num_samples, 0))
+        """The non-parametric part's input: the first `np_blocks` blocks of x̄ (4.8),
+        (N, np_blocks · n)."""
+        return signals.augmented()[:, :self._np_inputs_width()]
 
     def _np_kernel(self, j: int, np_design: torch.Tensor) -> Kernel | None:
         return None
@@ -87,7 +90,7 @@ class CurrentEstimator:
         return linear if extra is None else linear + extra
 
     def _np_inputs_width(self) -> int:
-        return 0
+        return self.np_blocks * self.num_joints
 
     # ---------------------------------------------------------------- learning
     def fit(self, signals: MonitorSignals, current, phi: np.ndarray | None = None) -> "CurrentEstimator":
@@ -159,12 +162,7 @@ class SPCurrentEstimator(CurrentEstimator):
     """SP (3.7): the PP of (4.7) plus an ARD RBF on [q, q̇, q̈]."""
 
     name = "SP"
-
-    def np_inputs(self, signals):
-        return np.hstack([signals.q, signals.qd, signals.qdd])
-
-    def _np_inputs_width(self):
-        return 3 * self.num_joints
+    np_blocks = 3
 
     def _np_kernel(self, j, np_design):
         return RBF(np_design.shape[1], lengthscales=spread(np_design), variance=0.1,
@@ -175,6 +173,7 @@ class FCCurrentEstimator(CurrentEstimator):
     """FC (4.10): the PP of (4.7) plus the RBF on x̄ (4.8) gated by a_j (|q̇_j| < σ_v)."""
 
     name = "FC"
+    np_blocks = 6
 
     def __init__(self, regressor: RigidBodyRegressor, *, sigma_v: float = 1e-2, **options):
         super().__init__(regressor, **options)
@@ -182,12 +181,6 @@ class FCCurrentEstimator(CurrentEstimator):
 
     def _options(self):
         return {**super()._options(), "sigma_v": self.sigma_v}
-
-    def np_inputs(self, signals):
-        return signals.augmented()
-
-    def _np_inputs_width(self):
-        return 6 * self.num_joints
 
     def _np_kernel(self, j, np_design):
         gate = QuasiStaticGate(self.num_joints + j, self.sigma_v)

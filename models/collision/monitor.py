@@ -39,15 +39,21 @@ class CurrentMonitor:
         self.predictor, self.thresholds = predictor, thresholds
         self.num_joints = predictor.num_joints
 
-    def __call__(self, sample: MonitorSignals, current) -> MonitorOutput:
-        """The monitor at one sample and its measured current (n,) [A]."""
+    def __call__(self, sample: MonitorSignals | np.ndarray, current) -> MonitorOutput:
+        """The monitor at one sample — MonitorSignals of one sample, or its vector
+        [q, q̇, q̈, e_q, ė_q, i_c] (6n,) — and its measured current (n,) [A]."""
+        n = self.num_joints
+        x = sample.augmented() if isinstance(sample, MonitorSignals) else np.asarray(sample, dtype=np.float64)
+        if x.shape not in ((6 * n,), (1, 6 * n)) or not np.isfinite(x).all():
+            raise ValueError(f"sample: expected one sample of {6 * n} finite values "
+                             f"[q, qd, qdd, e_q, ė_q, i_c], got shape {x.shape}")
+        x = x.reshape(-1)
         current = np.asarray(current, dtype=np.float64).reshape(-1)
-        if current.shape != (self.num_joints,) or not np.isfinite(current).all():
-            raise ValueError(f"current: expected {self.num_joints} finite values [A], got {current}")
-        if sample.num_samples != 1:
-            raise ValueError(f"sample: expected one sample, got {sample.num_samples}")
-        estimate = self.predictor.mean(sample)[0]
-        variance = self.predictor.variance(sample)[0] if self.thresholds.mode == "variance" else None
+        if current.shape != (n,) or not np.isfinite(current).all():
+            raise ValueError(f"current: expected {n} finite values [A], got {current}")
+        estimate = self.predictor.mean_at(x)
+        variance = (self.predictor.variance(MonitorSignals.from_vector(x, n))[0]
+                    if self.thresholds.mode == "variance" else None)
         threshold = self.thresholds.at(variance)
         signal = current - estimate
         return MonitorOutput(estimate, signal, threshold, np.abs(signal) >= threshold)

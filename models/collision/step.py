@@ -18,6 +18,11 @@ a = a_j(x) ∈ {0, 1}:
 
 precomputed in O(N² (F + |R|)); a sample needs the full regressor row φ_j and O(F² +
 F |R| + |R|²). SP's variance (R = all samples) is O(N²) a sample and is not offered here.
+
+The mean's RBF sums are precomputed for every joint at once (`_RBFStack`): about a
+centre c, ‖(x − x_n)/ℓ_j‖² = (x − c)²ᵀ ℓ_j⁻² + ‖(x_n − c)/ℓ_j‖² − 2 (x − c)ᵀ (x_n − c)/ℓ_j²,
+so a sample costs one matrix-vector product over the rows of the joints whose gate is
+open, in numpy, with no torch.
 """
 
 from __future__ import annotations
@@ -27,7 +32,8 @@ import torch
 
 from robogp.models.collision.estimators import CurrentEstimator
 from robogp.models.collision.parametric import ParametricTorque
-from robogp.models.collision.signals import MonitorSignals, drive_friction_features
+from robogp.models.collision.signals import (VELOCITY_RESOLUTION, MonitorSignals,
+                                             drive_friction_features)
 from robogp.models.kernels import RBF, Linear, Sum, VerticalRescaling
 
 
@@ -96,6 +102,43 @@ def _np_part(extra, X):
                      f"{type(extra).__name__}")
 
 
+class _RBFStack:
+    """The RBF terms of the mean of every joint, stacked: rows of joint j are
+    V_j = (X_Rj − c) / ℓ_j² (|R_j|, d) with ‖(X_Rj − c)/ℓ_j‖² and λ_j α_Rj beside."""
+
+    def __init__(self, joints: list[_JointPosterior]):
+        self.joints = [j for j, joint in enumerate(joints) if joint.rbf_columns]
+        if not self.joints:
+            return
+        parts = [joints[j] for j in self.joints]
+        self.columns = parts[0].rbf_columns
+        if any(part.rbf_columns != self.columns for part in parts):
+            raise ValueError("expected the same non-parametric inputs on every joint")
+        points = [part.rbf_points * part.lengthscales for part in parts]          # X_Rj (|R_j|, d)
+        self.centre = np.concatenate(points).mean(axis=0) if sum(map(len, points)) else 0.0
+        self.inverse_squares = np.stack([part.lengthscales ** -2.0 for part in parts])  # (J, d)
+        self.rows = np.concatenate([(x - self.centre) * w for x, w in zip(points, self.inverse_squares)])
+        self.norms = np.concatenate([(((x - self.centre) / p.lengthscales) ** 2).sum(axis=1)
+                                     for x, p in zip(points, parts)])
+        self.weights = np.concatenate([p.rbf_variance * p.rbf_alpha for p in parts])
+        self.bounds = np.cumsum([0] + [len(x) for x in points])
+        self.gates = [(p.gate.column, p.gate.sigma_v) if p.gate is not None else None for p in parts]
+
+    def add_to(self, mean: np.ndarray, x_np: np.ndarray) -> None:
+        """Adds Σ_n λ_j α_jn k(x̃, x̃_n) to mean (n,) for one sample's inputs x_np (d,)."""
+        if not self.joints:
+            return
+        u = x_np - self.centre
+        own = self.inverse_squares @ (u * u)                                     # (J,)
+        for k, j in enumerate(self.joints):
+            gate = self.gates[k]
+            if gate is not None and not abs(x_np[gate[0]]) < gate[1]:
+                continue
+            lo, hi = self.bounds[k], self.bounds[k + 1]
+            squared = np.maximum(own[k] + self.norms[lo:hi] - 2.0 * (self.rows[lo:hi] @ u), 0.0)
+            mean[j] += np.exp(-0.5 * squared) @ self.weights[lo:hi]
+
+
 class StepPredictor:
     """mean(signals) (N, n) [A] and, with `with_variance`, variance(signals) (N, n) [A²]
     of a fitted `CurrentEstimator`, equal to its `predict`; built for one sample a call."""
@@ -110,20 +153,25 @@ class StepPredictor:
         self._torque = ParametricTorque(estimator.regressor,
                                         [j.weights[:num_params] for j in self._joints])
         self._scale, self._offset = estimator.scale_, estimator.offset_
+        self._friction = np.stack([j.weights[num_params:] for j in self._joints])   # (n, 3)
+        self._rbf = _RBFStack(self._joints)
+        self._np_width = estimator.np_blocks * self.num_joints
 
     def mean(self, signals: MonitorSignals) -> np.ndarray:
         """The posterior mean of every joint's current (N, n) [A] at N samples."""
         signals.check_joints(self.num_joints, "StepPredictor")
-        num_params = self.estimator.regressor.num_parameters
-        rigid = np.stack([np.diag(self._torque(*row)) for row in zip(signals.q, signals.qd, signals.qdd)])
-        x_np = self.estimator.np_inputs(signals)
-        mean = np.empty((signals.num_samples, self.num_joints))
-        for j, joint in enumerate(self._joints):
-            friction = drive_friction_features(signals.qd[:, j], signals.qdd[:, j])
-            mean[:, j] = rigid[:, j] + friction @ joint.weights[num_params:]
-            if joint.rbf_columns:
-                on, k = joint.rbf_terms(x_np)
-                mean[on, j] += k @ joint.rbf_alpha
+        return np.stack([self.mean_at(x) for x in signals.augmented()])
+
+    def mean_at(self, x: np.ndarray) -> np.ndarray:
+        """The posterior mean (n,) [A] at one sample x = [q, q̇, q̈, e_q, ė_q, i_c] (6n,),
+        taken as finite: one Drake inverse dynamics of the K-copy plant
+        (`ParametricTorque`) and one matrix-vector product a joint whose gate is open."""
+        n = self.num_joints
+        q, qd, qdd = x[:n], x[n:2 * n], x[2 * n:3 * n]
+        mean = np.diagonal(self._torque(q, qd, qdd)).copy()                      # φ_jᵀ ŵ_j
+        sign = np.where(np.abs(qd) < VELOCITY_RESOLUTION, 0.0, np.sign(qd))
+        mean += self._friction[:, 0] * qdd + self._friction[:, 1] * sign + self._friction[:, 2] * qd
+        self._rbf.add_to(mean, x[:self._np_width])
         return mean * self._scale + self._offset
 
     def variance(self, signals: MonitorSignals, phi: np.ndarray | None = None) -> np.ndarray:
