@@ -113,6 +113,21 @@ def test_step_predictor_equals_the_gp_posterior_mean_and_variance(fitted):
 
 
 @pytest.mark.slow
+def test_pp_fits_a_current_whose_mean_is_the_arm_weight_to_the_noise(regressor):
+    signals, current = synthetic(regressor, 300, 4)
+    moving = signals.rows(np.abs(signals.qd[:, 0]) > 1e-2)
+    lifted = MonitorSignals(moving.q + [0.0, -1.0, 0.0, 0.0, 0.0, 0.0], *(
+        getattr(moving, name) for name in ("qd", "qdd", "position_error", "velocity_error",
+                                           "commanded_current")))      # shoulder always loaded
+    k_eq = UR10_DRIVE.current_to_torque
+    rigid = regressor(lifted.q, lifted.qd, lifted.qdd) @ regressor.nominal_parameters
+    clean = (rigid + 9.0 * np.sign(lifted.qd) + 4.0 * lifted.qd) / k_eq
+    noisy = clean + np.random.default_rng(5).normal(0, 0.05, clean.shape)
+    model = ESTIMATORS["PP"](regressor, max_iter=50, train_samples=None).fit(lifted, noisy)
+    rmse = np.sqrt(((model.predict(lifted, return_var=False) - clean) ** 2).mean(axis=0))
+    assert rmse.max() < 0.05, rmse
+
+
 def test_fc_learns_the_quasi_static_current_that_pp_and_sp_cannot(trained):
     models, (signals, current) = trained
     rmse = {name: split_rmse(current, m.predict(signals, return_var=False), signals.qd, SIGMA_V)

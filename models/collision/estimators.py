@@ -10,7 +10,10 @@ by the drive and kinetic-friction features (`drive_friction_features`), w̄ = 0,
 - FC: a_j(x) k_RBF(x̄, x̄') a_j(x') on the augmented input x̄ (4.8), a_j = 1 when
   |q̇_j| < σ_v (4.10), so the non-parametric part acts only in quasi-static samples.
 
-Each joint's current is centred and divided by its standard deviation; hyperparameters
+Each joint's current is divided by its RMS value, not centred: the priors have zero
+mean, and Φ^d has no constant column to absorb a subtracted mean (on the UR10's
+shoulder, whose mean current is mostly the arm's weight, centring made PP's trained σ_n
+0.88 A and its dynamic RMSE 1.1 A; without it 0.25 A and 0.08 A). Hyperparameters
 by L-BFGS-B on the marginal likelihood of `train_samples` evenly spaced samples, then the
 posterior conditions on all samples given to `fit` (5000 in §4.6). `predict` costs
 O(N) a query for the mean and O(N²) for the variance; `robogp.models.collision.step.
@@ -100,8 +103,8 @@ class CurrentEstimator:
             raise ValueError(f"current: expected finite values of shape "
                              f"{(signals.num_samples, self.num_joints)} [A], got {current.shape}")
         designs = self.designs(signals, phi)
-        self.offset_ = current.mean(axis=0)
-        self.scale_ = np.maximum(current.std(axis=0), 1e-9)
+        self.offset_ = np.zeros(self.num_joints)             # zero-mean priors: not centred
+        self.scale_ = np.maximum(np.sqrt((current ** 2).mean(axis=0)), 1e-9)
         targets = torch.as_tensor((current - self.offset_) / self.scale_)
         self.gps_ = [self._fit_one(j, x, targets[:, j]) for j, x in enumerate(designs)]
         return self
