@@ -10,6 +10,7 @@ from sklearn.gaussian_process.kernels import RBF as SkRBF
 from sklearn.gaussian_process.kernels import ConstantKernel
 
 from robogp.models.gp import ExactGP, NotPositiveDefiniteError
+from robogp.models.gp.linalg import gaussian_negative_log_likelihood
 from robogp.models.kernels import RBF, Kernel, Linear
 
 
@@ -213,3 +214,30 @@ def test_read_only_arrays_such_as_drake_logs_are_taken_without_a_warning():
         tensor = as_tensor(array, "X", 2)
     tensor[0, 0] = 10.0
     assert array[0, 0] == 0.0
+
+
+def test_nlml_closed_form_gradient_passes_gradcheck():
+    rng = np.random.default_rng(12)
+    A = torch.as_tensor(rng.normal(size=(2, 6, 6)))
+    gram = (A @ A.transpose(-1, -2) / 6).requires_grad_(True)
+    noise = torch.tensor([0.3, 0.7], dtype=torch.float64, requires_grad=True)
+    residual = torch.as_tensor(rng.normal(size=(2, 6)), dtype=torch.float64).requires_grad_(True)
+    symmetric = lambda g, s, r: gaussian_negative_log_likelihood(0.5 * (g + g.transpose(-1, -2)), r, s)
+    assert torch.autograd.gradcheck(symmetric, (gram, noise, residual))
+
+
+def test_nlml_gradient_equals_autograd_through_the_cholesky_factorisation():
+    X, Y = _data(outputs=2)
+    kernel = RBF(2, lengthscales=[0.8, 1.3], variance=1.5) + Linear(2, variances=0.2)
+    gp = ExactGP(kernel, noise_std=[0.2, 0.4]).fit(X, Y, optimizer=None)
+    parameters = list(gp.hyper_.parameters())
+    closed_form = torch.autograd.grad(gp.negative_log_marginal_likelihood(), parameters)
+    gram = gp.hyper_.gram(gp.X_)
+    factor = torch.linalg.cholesky(gram)
+    alpha = torch.cholesky_solve(gp._residual[..., None], factor)[..., 0]
+    reference = (0.5 * (gp._residual * alpha).sum() + torch.log(factor.diagonal(dim1=-2, dim2=-1)).sum()
+                 + 0.5 * gram.shape[0] * gram.shape[1] * np.log(2 * np.pi))
+    assert torch.allclose(gp.negative_log_marginal_likelihood(), reference, rtol=1e-12)
+    for ours, theirs in zip(closed_form, torch.autograd.grad(reference, parameters)):
+        assert theirs.abs().max() > 1e-3
+        assert torch.allclose(ours, theirs, rtol=1e-9, atol=1e-12)

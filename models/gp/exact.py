@@ -41,10 +41,17 @@ class _Hyperparameters(nn.Module):
         """σ_n² = min_noise_std² + the trained positive part."""
         return self.min_noise_var + positive(self.raw_noise_var)
 
+    def kernel_gram(self, x: torch.Tensor) -> torch.Tensor:
+        """K(X, X) for every output, (P, N, N) (a view, not a copy, for one output)."""
+        if len(self.kernels) == 1:
+            return self.kernels[0](x)[None]
+        return torch.stack([k(x) for k in self.kernels])
+
     def gram(self, x: torch.Tensor) -> torch.Tensor:
         """K(X, X) + σ_n² I for every output, (P, N, N)."""
-        gram = torch.stack([k(x) for k in self.kernels])
-        return gram + torch.diag_embed(self.noise_var[:, None].expand(-1, x.shape[0]))
+        gram = self.kernel_gram(x)
+        diagonal = gram.diagonal(dim1=-2, dim2=-1) + self.noise_var[:, None]
+        return torch.diagonal_scatter(gram, diagonal, dim1=-2, dim2=-1)
 
     def cross(self, xq: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
         return torch.stack([k(xq, x) for k in self.kernels])
@@ -125,7 +132,8 @@ class ExactGP:
 
     def negative_log_marginal_likelihood(self) -> torch.Tensor:
         """−log p(y | X) of (1.4), summed over outputs, at the current hyperparameters."""
-        return gaussian_negative_log_likelihood(self.hyper_.gram(self.X_), self._residual)
+        return gaussian_negative_log_likelihood(self.hyper_.kernel_gram(self.X_), self._residual,
+                                                self.hyper_.noise_var)
 
     def log_marginal_likelihood(self) -> float:
         """log p(y | X) of the fitted model (1.4)."""

@@ -46,16 +46,21 @@ def cholesky_solve(factor: torch.Tensor, rhs: torch.Tensor) -> torch.Tensor:
 
 
 class _GaussianNegativeLogLikelihood(torch.autograd.Function):
-    """½ rᵀ K⁻¹ r + ½ log|K| + ½ N log 2π summed over the batch, for K (P, N, N), r (P, N).
+    """½ rᵀ K⁻¹ r + ½ log|K| + ½ N log 2π summed over the batch, K = gram + diag(noise_var),
+    for gram (P, N, N), noise_var (P,) or None, r (P, N).
 
     Backward by the closed form ∂/∂K = ½ (K⁻¹ − α αᵀ), ∂/∂r = α with α = K⁻¹ r
-    (R&W eq. 5.9): one Cholesky inverse instead of differentiating through the
-    factorisation, about three times cheaper at N = 1000.
+    (R&W eq. 5.9), ∂/∂σ² = tr ∂/∂K: one Cholesky inverse, updated in place, instead of
+    differentiating through the factorisation (several N³ and N × N temporaries).
     """
 
     @staticmethod
-    def forward(ctx, gram, residual):
-        factor, _ = robust_cholesky(gram)
+    def forward(ctx, gram, noise_var, residual):
+        matrix = gram.clone()
+        if noise_var is not None:
+            matrix.diagonal(dim1=-2, dim2=-1).add_(noise_var[:, None])
+        factor, _ = robust_cholesky(matrix)
+        del matrix
         alpha = cholesky_solve(factor, residual)
         ctx.save_for_backward(factor, alpha)
         n = gram.shape[-1]
@@ -65,14 +70,20 @@ class _GaussianNegativeLogLikelihood(torch.autograd.Function):
     @staticmethod
     def backward(ctx, grad_output):
         factor, alpha = ctx.saved_tensors
-        grad_gram = grad_residual = None
-        if ctx.needs_input_grad[0]:
-            grad_gram = 0.5 * grad_output * (torch.cholesky_inverse(factor) - alpha[..., :, None] * alpha[..., None, :])
-        if ctx.needs_input_grad[1]:
+        grad_gram = grad_noise = grad_residual = None
+        if ctx.needs_input_grad[0] or ctx.needs_input_grad[1]:
+            grad_gram = torch.cholesky_inverse(factor)                          # K⁻¹
+            grad_gram.baddbmm_(alpha[..., :, None], alpha[..., None, :], alpha=-1.0)
+            grad_gram.mul_(0.5 * grad_output)
+            if ctx.needs_input_grad[1]:
+                grad_noise = grad_gram.diagonal(dim1=-2, dim2=-1).sum(-1)
+        if ctx.needs_input_grad[2]:
             grad_residual = grad_output * alpha
-        return grad_gram, grad_residual
+        return (grad_gram if ctx.needs_input_grad[0] else None), grad_noise, grad_residual
 
 
-def gaussian_negative_log_likelihood(gram: torch.Tensor, residual: torch.Tensor) -> torch.Tensor:
-    """−log N(residual; 0, gram) summed over the batch: gram (P, N, N), residual (P, N)."""
-    return _GaussianNegativeLogLikelihood.apply(gram, residual)
+def gaussian_negative_log_likelihood(gram: torch.Tensor, residual: torch.Tensor,
+                                     noise_var: torch.Tensor | None = None) -> torch.Tensor:
+    """−log N(residual; 0, gram + diag(noise_var)) summed over the batch: gram (P, N, N),
+    residual (P, N), noise_var (P,) added to every diagonal (None: nothing added)."""
+    return _GaussianNegativeLogLikelihood.apply(gram, noise_var, residual)
