@@ -1,6 +1,7 @@
 """MarkerCamera on rendered UR10 images: tag ids and poses against the plant's marker frames."""
 
 
+import cv2
 import numpy as np
 import pytest
 from pydrake.geometry import (ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera,
@@ -89,3 +90,53 @@ def test_rendered_rig_truth_matches_the_dh_model_and_its_detections_are_close():
     position, angle = pose_errors(frames.poses, frames.truth)
     assert np.median(position) < 0.005 and np.median(angle) < 2.0
     assert pose_errors(frames.truth, frames.truth)[0].max() < 1e-12
+
+
+def test_a_decoded_tag_the_arm_partly_hides_is_rejected_for_its_border():
+    from robogp.diagrams.kinematics_camera import RenderedUR10
+    from robogp.models.kinematics.markers import detect_corners, detect_markers, marker_pose
+
+    rig = RenderedUR10(960, 720)                         # the wrist tag half behind link 5 (D_tr frame 1811)
+    q = np.array([-3.0295, -1.9069, 0.9, 2.9431, 1.9048, 2.7834])
+    frames = rig.marker_poses(q[None])
+    image = rig.sensor.color_image_output_port().Eval(rig.sensor.GetMyContextFromRoot(rig._context)).data
+    wrist = UR10_MARKER_IDS[6]
+    corners = detect_corners(image, UR10_MARKER_IDS)[wrist]              # decoded all the same
+    X, _ = marker_pose(corners, rig.K)
+    assert np.linalg.norm(X[:3, 3] - frames.truth[0, 6, :3, 3]) > 0.05    # its corners sit on the occluding edge
+    observations = detect_markers(image, rig.K, ids=UR10_MARKER_IDS)
+    assert wrist not in observations.poses and observations.rejected[wrist] == "border"
+    assert not np.isfinite(frames.poses[0, 6]).any()
+    for tag, X in observations.poses.items():
+        assert np.linalg.norm(X[:3, 3] - frames.truth[0, tag, :3, 3]) < 0.02
+
+
+@pytest.mark.parametrize("occluder", [140, 255])
+def test_a_tag_with_an_object_over_one_corner_is_rejected_and_a_clear_one_is_not(occluder):
+    from robogp.models.kinematics.markers import border_is_intact, detect_corners, detect_markers, tag_corners
+    from robogp.models.robots.tags import tag_image
+
+    K = camera_matrix(640, 480, FOV_Y)
+    canvas = np.full((480, 640), 200, np.uint8)
+    tag = tag_image(3)                                   # 200 px: black square 160 px and its white border
+    source = np.float32([[20, 20], [180, 20], [180, 180], [20, 180]])
+    rvec, tvec = Rotation.from_euler("xyz", [np.pi + 0.5, -0.3, 0]).as_rotvec(), np.array([0.02, -0.01, 0.8])
+    target = cv2.projectPoints(tag_corners(), rvec, tvec, K, None)[0].reshape(4, 2).astype(np.float32)
+    warped = cv2.warpPerspective(tag, cv2.getPerspectiveTransform(source, target), (640, 480), borderValue=200)
+    inside = cv2.warpPerspective(np.full_like(tag, 255), cv2.getPerspectiveTransform(source, target), (640, 480)) > 0
+    clear = np.where(inside, warped, canvas)
+    hidden = clear.copy()
+    x, y = target[1].astype(int)
+    hidden[y - 27:y + 7, x - 7:x + 27] = occluder        # a grey or white link over the top-right corner
+    assert border_is_intact(clear, detect_corners(clear)[3])
+    X = detect_markers(clear, K).poses[3]
+    assert np.linalg.norm(X[:3, 3] - tvec) < 0.005
+    assert np.abs(detect_corners(hidden)[3] - target).max() > 2.0      # still decoded, a corner 2 px off …
+    camera = MarkerCamera(K, period=0.1)                 # … but the block reports it rejected, not its pose
+    context = camera.CreateDefaultContext()
+    image = ImageRgba8U(640, 480)
+    image.mutable_data[:] = np.dstack([hidden] * 3 + [np.full_like(hidden, 255)])
+    camera.get_input_port().FixValue(context, image)
+    Simulator(camera, context).AdvanceTo(0.01)
+    observations = camera.get_output_port().Eval(context)
+    assert 3 not in observations.poses and observations.rejected == {3: "border"}

@@ -9,8 +9,15 @@ refinement found the same ids; pose errors were 2.3 mm / 1.0° (median) at 640×
 0.7 mm / 0.34° at 1280×960, so the camera's default is 1280×960. A tag whose two IPPE
 poses reproject almost equally well (ratio below AMBIGUITY_RATIO) yet differ by more than
 AMBIGUITY_ANGLE is dropped: those flips
-reached 80° and spoil the RMS residuals of §2.4.3. The marker frame is OpenCV's tag frame:
-origin at the tag centre, x right, y up, z out of the tag.
+reached 80° and spoil the RMS residuals of §2.4.3. A tag partly hidden by the arm is still
+decoded, but its corners then sit on the occluding edge: at 960×720, 10 % of the wrist
+tag's poses were over 13 mm off (up to 19 cm, nearly all along the viewing ray). So each
+tag's border is checked (`border_is_intact`): just inside every side of the black square
+the image must be dark and just outside it (on the white border) bright; a tag that fails
+is dropped. On 150 rendered UR10 views this removed 94 % of the wrist tag's poses more than
+10 mm off and 8 % of the others. Dropped tags are listed, with the reason, in
+MarkerObservations.rejected. The marker frame is OpenCV's tag frame: origin at the tag
+centre, x right, y up, z out of the tag.
 """
 
 from __future__ import annotations
@@ -28,20 +35,25 @@ FALLBACK_REFINEMENT = cv2.aruco.CORNER_REFINE_SUBPIX
 PNP_METHOD = cv2.SOLVEPNP_IPPE_SQUARE
 AMBIGUITY_RATIO = 3.0              # second IPPE pose's reprojection error over the best's, below it and
 AMBIGUITY_ANGLE = np.deg2rad(15.0) # the two rotations this far apart [rad]: the tag is dropped
+INSIDE, OUTSIDE = 0.94, 1.12       # where the border check samples, in half-sides of the black square
+BORDER_SAMPLES = 21                # samples along each side, inside and outside
 
 
 @dataclass(frozen=True)
 class MarkerObservations:
     """What the camera saw at `time` [s]: tag id → pose X_CM (4, 4) in the camera frame [m]
-    and its RMS reprojection error [px]. A tag that was not seen is absent."""
+    and its RMS reprojection error [px]. A tag that was not seen is absent; one that was
+    detected but whose pose is not valid is absent from `poses` and in `rejected` (tag id →
+    the reason: "ambiguous" or "border")."""
 
     time: float
     poses: dict = field(default_factory=dict)                  # read-only by convention
     reprojection_errors: dict = field(default_factory=dict)
+    rejected: dict = field(default_factory=dict)
 
     @staticmethod
-    def of(time: float, poses: dict, errors: dict) -> "MarkerObservations":
-        return MarkerObservations(float(time), dict(poses), dict(errors))
+    def of(time: float, poses: dict, errors: dict, rejected: dict | None = None) -> "MarkerObservations":
+        return MarkerObservations(float(time), dict(poses), dict(errors), dict(rejected or {}))
 
     def as_array(self, ids) -> np.ndarray:
         """Poses (M, 4, 4) [m] of the tags `ids`, in that order, NaN where unseen."""
@@ -74,9 +86,14 @@ def _detect(grey: np.ndarray, refinement: int):
     return {} if ids is None else {int(i): c.reshape(4, 2) for i, c in zip(ids.ravel(), corners)}
 
 
+def grey_image(image: np.ndarray) -> np.ndarray:
+    """The grey uint8 image (H, W) of an RGB(A) or grey uint8 image."""
+    return image if image.ndim == 2 else cv2.cvtColor(np.ascontiguousarray(image[..., :3]), cv2.COLOR_RGB2GRAY)
+
+
 def detect_corners(image: np.ndarray, ids=None) -> dict[int, np.ndarray]:
     """Tag id → image corners (4, 2) [px] in an RGB(A) or grey uint8 image (only `ids` when given)."""
-    grey = image if image.ndim == 2 else cv2.cvtColor(np.ascontiguousarray(image[..., :3]), cv2.COLOR_RGB2GRAY)
+    grey = grey_image(image)
     found = _detect(grey, PRIMARY_REFINEMENT)
     if ids is not None:
         found = {tag: c for tag, c in found.items() if tag in ids}
@@ -118,12 +135,41 @@ def _angle_between(rvec_1, rvec_2) -> float:
     return float(np.arccos(np.clip((np.trace(relative) - 1) / 2, -1.0, 1.0)))
 
 
+def border_is_intact(grey: np.ndarray, corners: np.ndarray) -> bool:
+    """Whether the black square's edge lies where `corners` (4, 2) [px] put it in the grey image.
+
+    BORDER_SAMPLES points along each side at INSIDE half-sides from the centre (on the black
+    border cells) must all be darker, and those at OUTSIDE (on the white border, beyond the
+    corners too) all brighter, than the midpoint of the two sets' medians.
+    """
+    square = np.float32([[-1, 1], [1, 1], [1, -1], [-1, -1]])             # cv2.aruco's corner order
+    H = cv2.getPerspectiveTransform(square, corners.astype(np.float32))
+
+    def ring(r):                                                           # (4 · BORDER_SAMPLES) intensities
+        s = np.linspace(-r, r, BORDER_SAMPLES)
+        edge = np.full_like(s, r)
+        points = np.concatenate([np.column_stack(p) for p in ((s, edge), (s, -edge), (edge, s), (-edge, s))])
+        image = cv2.perspectiveTransform(points[:, None].astype(np.float32), H).reshape(-1, 1, 2)
+        return cv2.remap(grey, image, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).ravel().astype(float)
+
+    inside, outside = ring(INSIDE), ring(OUTSIDE)
+    middle = (np.median(inside) + np.median(outside)) / 2
+    return bool(inside.max() < middle < outside.min())
+
+
 def detect_markers(image: np.ndarray, K: np.ndarray, time: float = 0.0, tag_size: float = TAG_SIZE,
                    ids=None) -> MarkerObservations:
-    """The MarkerObservations of an image: every tag found (only `ids` when given) with its pose."""
-    poses, errors = {}, {}
-    for tag, corners in detect_corners(image, ids).items():
+    """The MarkerObservations of an image: every tag found (only `ids` when given) with its pose,
+    unless its pose is ambiguous or its border is not intact (then it is `rejected`)."""
+    grey = grey_image(image)
+    poses, errors, rejected = {}, {}, {}
+    for tag, corners in detect_corners(grey, ids).items():
+        if not border_is_intact(grey, corners):
+            rejected[tag] = "border"
+            continue
         X, error = marker_pose(corners, K, tag_size)
-        if X is not None:
-            poses[tag], errors[tag] = X, error
-    return MarkerObservations.of(time, poses, errors)
+        if X is None:
+            rejected[tag] = "ambiguous"
+            continue
+        poses[tag], errors[tag] = X, error
+    return MarkerObservations.of(time, poses, errors, rejected)
