@@ -9,7 +9,10 @@ import torch
 from robogp.models.dynamics import (GIPMean, gip_feature_count, gip_features, gip_kernel,
                                     velocity_products)
 from robogp.models.gp import ExactGP
-from robogp.models.kernels import RBF, Linear
+from robogp.models.dynamics import GIPInverseDynamics
+from robogp.models.dynamics.gip_gram import GIPProduct
+from robogp.models.kernels import RBF, Linear, Product
+from robogp.models.kernels.base import kernel_from_spec
 
 SCARA_TYPES = ("revolute", "revolute", "prismatic", "revolute")
 
@@ -120,3 +123,38 @@ def test_fast_mean_refuses_a_kernel_that_is_not_gip():
     gp = ExactGP(RBF(3), noise_std=0.3).fit(x, x[:, 0], optimizer=None)
     with pytest.raises(ValueError, match="GIPMean"):
         GIPMean(gp)
+
+
+def _perturbed_gip_kernel(types, seed):
+    kernel = gip_kernel(types)
+    generator = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        for factor in kernel.kernels:
+            factor.raw_increments.add_(0.5 * torch.randn(factor.raw_increments.shape, generator=generator,
+                                                         dtype=torch.float64))
+    return kernel
+
+
+def test_fast_gip_gram_and_its_hyperparameter_gradient_equal_the_plain_product():
+    kernel = _perturbed_gip_kernel(SCARA_TYPES, 10)
+    plain = Product(*kernel.kernels)                       # the same factors, generic autograd
+    assert isinstance(kernel, GIPProduct)
+    x1 = torch.as_tensor(gip_features(*_states(4, 150, 11), SCARA_TYPES))   # > BLOCK_ROWS rows
+    x2 = torch.as_tensor(gip_features(*_states(4, 9, 12), SCARA_TYPES))
+    weights = torch.as_tensor(np.random.default_rng(13).normal(size=(150, 150)))
+    for other in (None, x2):
+        fast, reference = kernel(x1, other), plain(x1, other)
+        assert torch.allclose(fast, reference, rtol=0, atol=1e-12 * float(reference.detach().abs().max()))
+        w = weights[:, :fast.shape[1]]
+        ours = torch.autograd.grad((w * fast).sum(), list(kernel.parameters()))
+        theirs = torch.autograd.grad((w * reference).sum(), list(kernel.parameters()))
+        for a, b in zip(ours, theirs):
+            assert b.abs().max() > 1e-6 and torch.allclose(a, b, rtol=1e-10, atol=1e-12)
+
+
+def test_fast_gip_gram_keeps_input_gradients_and_round_trips_its_spec():
+    kernel = _perturbed_gip_kernel(["revolute", "prismatic"], 14)
+    x = torch.as_tensor(gip_features(*_states(2, 5, 15), ["revolute", "prismatic"]))
+    assert torch.autograd.gradcheck(lambda rows: kernel(rows, x), (x.clone().requires_grad_(True),))
+    rebuilt = kernel_from_spec(kernel.spec())
+    assert type(rebuilt) is GIPProduct and [f.active for f in rebuilt.kernels] == [f.active for f in kernel.kernels]

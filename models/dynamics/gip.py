@@ -16,6 +16,7 @@ import numpy as np
 import torch
 
 from robogp.models.arrays import DEFAULT_DTYPE
+from robogp.models.dynamics.gip_gram import GIPProduct
 from robogp.models.gp import ExactGP
 from robogp.models.kernels import MPK, Kernel, Linear, Product, Sum
 
@@ -57,7 +58,8 @@ def gip_features(q, qd, qdd, joint_types: Sequence[str]):
 
 def gip_kernel(joint_types: Sequence[str], position_increments=0.5,
                dynamics_increments=1.0) -> Kernel:
-    """The GIP kernel (3.11) on the columns of `gip_features` for these joint types.
+    """The GIP kernel (3.11) on the columns of `gip_features` for these joint types, as a
+    `GIPProduct` (the fast Gram matrix of a `Product` of MPKs).
 
     position_increments: initial a_p of the degree-2 MPKs; dynamics_increments: of the
     degree-1 MPK on [q̈, q̇_v] (constant weight first, as in `MPK`).
@@ -74,7 +76,7 @@ def gip_kernel(joint_types: Sequence[str], position_increments=0.5,
     width = n * (n + 1) // 2 + n
     factors.append(MPK(width, 1, dynamics_increments, inhomogeneous=True,
                        active=list(range(start, start + width))))
-    return Product(*factors)
+    return GIPProduct(*factors)
 
 
 def gip_feature_count(joint_types: Sequence[str]) -> int:
