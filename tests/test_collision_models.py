@@ -82,6 +82,7 @@ def test_friction_features_and_gate_by_hand():
     assert np.array_equal(features[:, 1], [1.0, -1.0, 0.0, -1.0])          # 5e-5 < resolution
     assert np.array_equal(features[:, 0], qdd) and np.array_equal(features[:, 2], qd)
     assert VELOCITY_RESOLUTION < SIGMA_V
+    assert np.array_equal(drive_friction_features(qd, qdd, SIGMA_V)[:, 1], [1.0, 0.0, 0.0, -1.0])
     gate = QuasiStaticGate(1, SIGMA_V)
     x = torch.tensor([[0.0, 5e-3], [0.0, -0.5], [0.0, -9e-3]], dtype=torch.float64)
     assert gate(x).tolist() == [1.0, 0.0, 1.0]

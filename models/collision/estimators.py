@@ -31,7 +31,8 @@ import numpy as np
 import torch
 
 from robogp.models.arrays import even_subset
-from robogp.models.collision.signals import (MonitorSignals, QuasiStaticGate, check_sigma_v,
+from robogp.models.collision.signals import (VELOCITY_RESOLUTION, MonitorSignals, QuasiStaticGate,
+                                             check_sigma_v,
                                              drive_friction_features)
 from robogp.models.dynamics import RigidBodyRegressor
 from robogp.models.gp import ExactGP
@@ -48,6 +49,11 @@ class CurrentEstimator:
 
     name = ""
     np_blocks = 0           # how many blocks of x̄ = [q, q̇, q̈, e_q, ė_q, i_c] the NP part reads
+
+    @property
+    def sign_deadband(self) -> float:
+        """[rad/s] below which the kinetic-friction feature sign(q̇_j) is 0."""
+        return VELOCITY_RESOLUTION
 
     def __init__(self, regressor: RigidBodyRegressor, *, noise_std: float = 0.05,
                  max_iter: int = 100, train_samples: int | None = 1000, seed: int = 0):
@@ -71,7 +77,7 @@ class CurrentEstimator:
         np_inputs = self.np_inputs(signals)
         designs = []
         for j in range(self.num_joints):
-            friction = drive_friction_features(signals.qd[:, j], signals.qdd[:, j])
+            friction = drive_friction_features(signals.qd[:, j], signals.qdd[:, j], self.sign_deadband)
             designs.append(torch.as_tensor(np.hstack([np_inputs, phi[:, j], friction])))
         return designs
 
@@ -184,6 +190,12 @@ class FCCurrentEstimator(CurrentEstimator):
 
     def _options(self):
         return {**super()._options(), "sigma_v": self.sigma_v}
+
+    @property
+    def sign_deadband(self):
+        """σ_v: kinetic friction F_k sign(q̇_j) only where the joint slides (4.5); where the
+        gate is open the friction is the RBF's to learn, not a Coulomb term of random sign."""
+        return self.sigma_v
 
     def _np_kernel(self, j, np_design):
         gate = QuasiStaticGate(self.num_joints + j, self.sigma_v)

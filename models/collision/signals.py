@@ -86,11 +86,11 @@ def concatenate(parts: list[MonitorSignals]) -> MonitorSignals:
     return MonitorSignals(*(np.concatenate([getattr(p, name) for p in parts]) for name in SIGNAL_NAMES))
 
 
-def drive_friction_features(qd_j, qdd_j) -> np.ndarray:
+def drive_friction_features(qd_j, qdd_j, deadband: float = VELOCITY_RESOLUTION) -> np.ndarray:
     """[q̈_j, sign(q̇_j), q̇_j] (N, 3) for one joint's q̇_j, q̈_j (N,) [rad/s, rad/s²];
-    the sign is 0 where |q̇_j| < VELOCITY_RESOLUTION."""
+    the sign is 0 where |q̇_j| < deadband [rad/s]."""
     qd_j = np.asarray(qd_j, dtype=np.float64)
-    sign = np.where(np.abs(qd_j) < VELOCITY_RESOLUTION, 0.0, np.sign(qd_j))
+    sign = np.where(np.abs(qd_j) < deadband, 0.0, np.sign(qd_j))
     return np.stack([np.asarray(qdd_j, dtype=np.float64), sign, qd_j], axis=1)
 
 

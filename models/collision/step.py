@@ -32,8 +32,7 @@ import torch
 
 from robogp.models.collision.estimators import CurrentEstimator
 from robogp.models.collision.parametric import ParametricTorque
-from robogp.models.collision.signals import (VELOCITY_RESOLUTION, MonitorSignals,
-                                             drive_friction_features)
+from robogp.models.collision.signals import MonitorSignals, drive_friction_features
 from robogp.models.kernels import RBF, Linear, Sum, VerticalRescaling
 
 
@@ -156,6 +155,7 @@ class StepPredictor:
         self._friction = np.stack([j.weights[num_params:] for j in self._joints])   # (n, 3)
         self._rbf = _RBFStack(self._joints)
         self._np_width = estimator.np_blocks * self.num_joints
+        self._deadband = estimator.sign_deadband
 
     def mean(self, signals: MonitorSignals) -> np.ndarray:
         """The posterior mean of every joint's current (N, n) [A] at N samples."""
@@ -169,7 +169,7 @@ class StepPredictor:
         n = self.num_joints
         q, qd, qdd = x[:n], x[n:2 * n], x[2 * n:3 * n]
         mean = np.diagonal(self._torque(q, qd, qdd)).copy()                      # φ_jᵀ ŵ_j
-        sign = np.where(np.abs(qd) < VELOCITY_RESOLUTION, 0.0, np.sign(qd))
+        sign = np.where(np.abs(qd) < self._deadband, 0.0, np.sign(qd))
         mean += self._friction[:, 0] * qdd + self._friction[:, 1] * sign + self._friction[:, 2] * qd
         self._rbf.add_to(mean, x[:self._np_width])
         return mean * self._scale + self._offset
@@ -184,7 +184,8 @@ class StepPredictor:
         x_np = self.estimator.np_inputs(signals)
         variance = np.empty((signals.num_samples, self.num_joints))
         for j, joint in enumerate(self._joints):
-            friction = drive_friction_features(signals.qd[:, j], signals.qdd[:, j])
+            friction = drive_friction_features(signals.qd[:, j], signals.qdd[:, j],
+                                               self.estimator.sign_deadband)
             features = np.hstack([phi[:, j], friction])                      # (N, F)
             value = np.einsum("nf,fg,ng->n", features, joint.S, features)
             on, k = joint.rbf_terms(x_np)
