@@ -30,8 +30,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from pydrake.geometry import Meshcat  # noqa: E402
 
-from robogp.diagrams.mcpilco_bench import system_for  # noqa: E402
-from robogp.diagrams.mcpilco_cartpole import CartPoleTrialConfig, run_cartpole_trial  # noqa: E402
+from robogp.diagrams.mcpilco_cartpole import CartPoleTrialConfig, run_cartpole_trial, system_for  # noqa: E402
 from robogp.models.checks import check_seed  # noqa: E402
 from robogp.models.mcpilco import (MCPilcoConfig, RBFPolicy, Trial, load_checkpoint,  # noqa: E402
                                    pretrained_policy_path, read_policy_metadata, run_mcpilco,

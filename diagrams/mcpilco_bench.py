@@ -22,8 +22,9 @@ import torch
 
 from robogp.diagrams.bench import BenchOptions, BenchReport
 from robogp.diagrams.montecarlo import Run, run_monte_carlo
-from robogp.diagrams.mcpilco_cartpole import CartPoleTrialConfig, run_cartpole_trial
+from robogp.diagrams.mcpilco_cartpole import CartPoleTrialConfig, system_for
 from robogp.diagrams.mcpilco_figures import plot_experience, plot_model_study, plot_particles
+from robogp.diagrams.pilco_peer import PilcoPeerConfig, peers_available, pilco_seed_run
 from robogp.models.mcpilco import (MCPilcoConfig, SpeedIntegrationModel, initial_particles,
                                    latest_checkpoint, rollout, run_mcpilco, time_optimisation_step,
                                    trial_metrics)
@@ -32,17 +33,16 @@ EXPERIENCE_COUNTING = ("experience = seconds of real data the policy was trained
                        "trial k (k = 1..4) learned from the 3 s exploration and trials 1..k-1, so its "
                        "own trial is the '3k s' one; success, time up and cart distance are of that "
                        "trial's true states")
-PILCO_NOTE = ("TorchRL PILCO baseline not run (pilco_* keys are NaN): torchrl 0.15.0 downloads from "
-              "PyPI and ships PILCO (modules/models/gp.py, rbf_controller.py, objectives/pilco.py), "
-              "but no optional extra robogp[peers] is wired yet; the session's CPU (2 shared cores, "
-              "one experiment at a time) went to the MC-PILCO seeds")
+PILCO_MISSING = ("TorchRL PILCO baseline not run (pilco_* keys are NaN): install the optional extra "
+                 "with pip install 'robogp[peers]' and run the bench again (--resume keeps MC-PILCO's runs)")
 
 
 @dataclass
 class MCPilcoBenchConfig:
     """The protocol: `seeds` runs of `learner` on the cart-pole `system` (its seed and
     initial state are set per trial from the learner's); timing_repeats: optimisation
-    steps timed at M = timing_particles, H = timing_horizon on one thread."""
+    steps timed at M = timing_particles, H = timing_horizon on one thread; peer: TorchRL
+    PILCO's learner, run on the same seeds, trials and system when robogp[peers] is in."""
 
     seeds: int = 30
     learner: MCPilcoConfig = field(default_factory=MCPilcoConfig)
@@ -50,24 +50,12 @@ class MCPilcoBenchConfig:
     timing_repeats: int = 20
     timing_particles: int = 100
     timing_horizon: int = 30
+    peer: PilcoPeerConfig = field(default_factory=PilcoPeerConfig)
 
 
 QUICK = MCPilcoBenchConfig(seeds=1, learner=MCPilcoConfig(particles=20, steps=40, steps_increment=20,
                                                           gp_max_iter=60),
-                           timing_repeats=5)
-
-
-def system_for(learner: MCPilcoConfig, system: CartPoleTrialConfig):
-    """The real system of one seed: trial k on the Drake cart-pole, seeded by (seed, k)."""
-
-    def interact(trial: int, policy):
-        seed = int(np.random.SeedSequence([learner.seed, trial, 7]).generate_state(1)[0])
-        config = replace(system, period=learner.period, duration=learner.trial_duration,
-                         initial_mean=list(learner.initial_mean),
-                         initial_std=list(learner.initial_std), seed=seed)
-        return run_cartpole_trial(config, policy)
-
-    return interact
+                           timing_repeats=5, peer=PilcoPeerConfig(steps=5))
 
 
 def seed_run(seed: int, config: dict, checkpoints: str, resume: bool, keep_particles: bool) -> dict:
@@ -139,7 +127,8 @@ def _bench_config(config: dict) -> MCPilcoBenchConfig:
                               system=CartPoleTrialConfig(**config["system"]),
                               timing_repeats=config["timing_repeats"],
                               timing_particles=config["timing_particles"],
-                              timing_horizon=config["timing_horizon"])
+                              timing_horizon=config["timing_horizon"],
+                              peer=PilcoPeerConfig(**config["peer"]))
 
 
 def run(options: BenchOptions) -> BenchReport:
@@ -155,6 +144,7 @@ def run(options: BenchOptions) -> BenchReport:
                               quiet=options.quiet, label="mcpilco", workers=options.workers,
                               ray=options.ray)
     metrics = summarise(results, cfg)
+    metrics["pilco"] = pilco_peer_metrics(cfg, config, out / f"{name}_pilco_runs", options)
     first = results[runs[0].key]
     figures = [plot_experience(metrics, out / "mcpilco_experience.png")]
     if not first["failed"]:
@@ -166,21 +156,48 @@ def run(options: BenchOptions) -> BenchReport:
                        figures=[str(path) for path in figures])
 
 
-def summarise(results: dict, cfg: MCPilcoBenchConfig) -> dict:
-    """Per experience time: success rate [%], time up [s] and cart distance [m] over seeds
-    (mean and std, as Tables 5.1–5.3); optimisation times; model-study RMSEs."""
+def pilco_peer_metrics(cfg: MCPilcoBenchConfig, config: dict, store: Path, options: BenchOptions) -> dict:
+    """TorchRL PILCO on the seeds of the protocol, summarised as MC-PILCO's experience
+    table; a note instead when the optional extra is not installed."""
+    if not peers_available():
+        return {"note": PILCO_MISSING, "experience": {}, "seeds_ok": 0, "failed": []}
+    runs = [Run(f"seed{k:03d}", {"seed": k, "config": config}) for k in range(options.seeds or cfg.seeds)]
+    results = run_monte_carlo(runs, pilco_seed_run, store, resume=options.resume, quiet=options.quiet,
+                              label="pilco", workers=options.workers, ray=options.ray)
     ok = [r for r in results.values() if not r["failed"]]
+    return {"note": "TorchRL " + _torchrl_version() + " PILCO; " + EXPERIENCE_COUNTING,
+            "experience": experience_table(ok), "seeds_ok": len(ok),
+            "failed": [{"key": k, "error": r["error"]} for k, r in results.items() if r["failed"]],
+            "trial_opt_s": [[t["opt_s"] for t in r["trials"]] for r in ok]}
+
+
+def _torchrl_version() -> str:
+    import torchrl
+
+    return torchrl.__version__
+
+
+def experience_table(results: list[dict]) -> dict:
+    """Per experience time [s]: success rate [%], time up [s] and cart distance [m] over
+    the seeds' results (mean and std, as Tables 5.1–5.3)."""
     by_time: dict[str, dict] = {}
-    for result in ok:
+    for result in results:
         for trial in result["trials"]:
             group = by_time.setdefault(f"{trial['experience_s']:g}", {"success": [], "time_up": [],
                                                                        "cart_distance": []})
             for key in group:
                 group[key].append(float(trial[key]))
-    experience = {t: {"success_percent": 100.0 * float(np.mean(g["success"])),
-                      **{f"{k}_mean": float(np.mean(g[k])) for k in ("time_up", "cart_distance")},
-                      **{f"{k}_std": float(np.std(g[k])) for k in ("time_up", "cart_distance")},
-                      "seeds": len(g["success"])} for t, g in by_time.items()}
+    return {t: {"success_percent": 100.0 * float(np.mean(g["success"])),
+                **{f"{k}_mean": float(np.mean(g[k])) for k in ("time_up", "cart_distance")},
+                **{f"{k}_std": float(np.std(g[k])) for k in ("time_up", "cart_distance")},
+                "seeds": len(g["success"])} for t, g in by_time.items()}
+
+
+def summarise(results: dict, cfg: MCPilcoBenchConfig) -> dict:
+    """Per experience time: success rate [%], time up [s] and cart distance [m] over seeds
+    (mean and std, as Tables 5.1–5.3); optimisation times; model-study RMSEs."""
+    ok = [r for r in results.values() if not r["failed"]]
+    experience = experience_table(ok)
     rmse = {kind: [r["model_study"][kind]["rmse"] for r in ok] for kind in ("rbf+mpk", "rbf")}
     return {
         "experience_counting": EXPERIENCE_COUNTING,
@@ -197,7 +214,6 @@ def summarise(results: dict, cfg: MCPilcoBenchConfig) -> dict:
         "model_rmse_per_step": {k: np.mean(v, axis=0).tolist() if v else [] for k, v in rmse.items()},
         "model_rmse_mean": {k: float(np.mean([np.mean(x) for x in v])) if v else math.nan
                             for k, v in rmse.items()},
-        "pilco": PILCO_NOTE,
     }
 
 
@@ -208,8 +224,13 @@ def headline(metrics: dict, options: BenchOptions) -> dict:
         head[f"success_{seconds}s"] = group.get("success_percent", math.nan) / 100.0   # a fraction
         head[f"time_up_{seconds}s"] = group.get("time_up_mean", math.nan)
         head[f"cart_distance_{seconds}s"] = group.get("cart_distance_mean", math.nan)
+    pilco = metrics.get("pilco", {"experience": {}, "seeds_ok": 0})
+    head["pilco_seeds"] = pilco["seeds_ok"]
     for seconds in (3, 6, 9, 12):
-        head[f"pilco_success_{seconds}s"] = math.nan
+        group = pilco["experience"].get(f"{seconds:g}", {})
+        head[f"pilco_success_{seconds}s"] = group.get("success_percent", math.nan) / 100.0
+        head[f"pilco_time_up_{seconds}s"] = group.get("time_up_mean", math.nan)
+        head[f"pilco_cart_distance_{seconds}s"] = group.get("cart_distance_mean", math.nan)
     steps = metrics["opt_step_s_median_per_seed"]
     head["opt_step_s_median"] = float(np.median(steps)) if steps else math.nan
     cpu_steps = metrics["opt_step_cpu_s_median_per_seed"]

@@ -11,7 +11,7 @@ States are [q1, q2, q̇1, q̇2] [m, rad, m/s, rad/s], the plant's order; forces 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from pydrake.geometry import Meshcat, MeshcatVisualizer
@@ -24,7 +24,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from robogp.diagrams.cartpole import CARTPOLE_SPEC, CartPoleConfig
 from robogp.models.datasets import Dataset
-from robogp.models.mcpilco import RBFPolicy, Trial, exploration_forces
+from robogp.models.mcpilco import MCPilcoConfig, RBFPolicy, Trial, exploration_forces
 from robogp.models.robots import CARTPOLE_FORCE_LIMIT
 from robogp.models.checks import check_seed
 from robogp.systems.mc_pilco_policy import MCPilcoPolicy
@@ -126,6 +126,19 @@ def run_cartpole_trial(config: CartPoleTrialConfig, policy: RBFPolicy | None = N
     return Trial(states=log(handles.measured_logger)[: steps + 1],
                  forces=log(handles.force_logger)[1: steps + 1, 0],
                  true_states=log(handles.state_logger)[: steps + 1])
+
+
+def system_for(learner: MCPilcoConfig, system: CartPoleTrialConfig):
+    """The real system of one seed: trial k on the Drake cart-pole, seeded by (seed, k)."""
+
+    def interact(trial: int, policy):
+        seed = int(np.random.SeedSequence([learner.seed, trial, 7]).generate_state(1)[0])
+        config = replace(system, period=learner.period, duration=learner.trial_duration,
+                         initial_mean=list(learner.initial_mean),
+                         initial_std=list(learner.initial_std), seed=seed)
+        return run_cartpole_trial(config, policy)
+
+    return interact
 
 
 def trial_dataset(trial: Trial, period: float, metadata: dict | None = None) -> Dataset:

@@ -20,7 +20,8 @@ THESIS_MEANS = {"MC-PILCO": {"time_up": (0.13, 0.85, 1.30, 1.69), "cart_distance
 
 def plot_experience(metrics: dict, path: Path) -> Path:
     """Mean ± std over seeds of the time up [s] and the cart distance [m] per experience
-    (Fig. 5.2), beside the thesis' means (Tables 5.2–5.3, dashed)."""
+    (Fig. 5.2), with TorchRL PILCO's where it ran, beside the thesis' means (Tables
+    5.2–5.3, dashed)."""
     times = sorted(metrics["experience"], key=float)
     groups = [metrics["experience"][t] for t in times]
     x = [float(t) for t in times]
@@ -29,6 +30,12 @@ def plot_experience(metrics: dict, path: Path) -> Path:
         mean = np.array([g[f"{key}_mean"] for g in groups])
         std = np.array([g[f"{key}_std"] for g in groups])
         axis.errorbar(x, mean, yerr=std, marker="o", capsize=4, label="MC-PILCO (this run)")
+        peer = metrics.get("pilco", {}).get("experience", {})
+        if peer:
+            peer_times = sorted(peer, key=float)
+            axis.errorbar([float(t) + 0.15 for t in peer_times], [peer[t][f"{key}_mean"] for t in peer_times],
+                          yerr=[peer[t][f"{key}_std"] for t in peer_times], marker="s", capsize=4,
+                          color="C3", label=f"TorchRL PILCO ({metrics['pilco']['seeds_ok']} seeds)")
         for (name, means), color in zip(THESIS_MEANS.items(), ("C0", "C3")):
             axis.plot(THESIS_EXPERIENCE, means[key], ls="--", marker="x", color=color, alpha=0.6,
                       label=f"{name} (thesis)")

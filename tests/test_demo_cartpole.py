@@ -14,8 +14,7 @@ import pytest
 
 from robogp.diagrams.demo_cartpole import (FIGURE_NAME, HTML_NAME, QUICK_RUNS, CartPoleDemoConfig,
                                            export_policy, run_cartpole_demo)
-from robogp.diagrams.mcpilco_bench import system_for
-from robogp.diagrams.mcpilco_cartpole import CartPoleTrialConfig
+from robogp.diagrams.mcpilco_cartpole import CartPoleTrialConfig, system_for
 from robogp.models.mcpilco import (MCPilcoConfig, RBFPolicy, pretrained_policy_path,
                                    read_policy_metadata, run_mcpilco)
 from robogp.models.robots import CARTPOLE_FORCE_LIMIT
