@@ -189,25 +189,68 @@ def scenario_config(seed: int = 0) -> UR10Config:
 
 def simulate_with_pushes(trajectory, pushes: list[Push], duration: float, *,
                          config: UR10Config | None = None, current_noise_std: float = 0.0,
-                         seed: int = 0, feedforward=None) -> tuple[Dataset, float]:
+                         seed: int = 0, feedforward=None, hold: float = 0.0) -> tuple[Dataset, float]:
     """Simulates the UR10 on `trajectory` for `duration` [s] with `pushes`; returns the
     logged Dataset (measured current = drive current + N(0, current_noise_std²) [A]) and
     the wall time of the simulation [s]. feedforward: a torque block added to the
-    controller's (see `make_ur10_diagram`)."""
+    controller's (see `make_ur10_diagram`). hold [s]: first the arm holds the
+    trajectory's first point for about that long (a whole number of log periods), not
+    logged — the controller starts from zero current, and its integral takes about a
+    second to carry the arm — and the data's time starts at 0 when the trajectory does."""
     config = replace(config or scenario_config(seed), duration=duration)
-    diagram, plant, handles = make_ur10_diagram(config, trajectory=trajectory, feedforward=feedforward)
+    skip = int(round(hold / config.log_period))
+    hold = skip * config.log_period
+    total = replace(config, duration=duration + hold)
+    shifted = [replace(p, start=p.start + hold) for p in pushes]
+    diagram, plant, handles = make_ur10_diagram(total, trajectory=HeldStart(trajectory, hold),
+                                                feedforward=feedforward)
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
     _set_initial_state(plant, handles, context)
     ResetIntegratorFromFlags(simulator, "explicit_euler", plant.time_step())
     start = time.perf_counter()
-    advance_with_pushes(simulator, plant, pushes, duration, config.log_period)
+    advance_with_pushes(simulator, plant, shifted, duration + hold, config.log_period)
     wall = time.perf_counter() - start
     metadata = {"config": asdict(config), "pushes": [asdict(p) for p in pushes],
-                "current_noise_std": current_noise_std, "seed": seed}
-    data = _dataset(plant, handles, context, duration, metadata)
+                "current_noise_std": current_noise_std, "seed": seed, "hold_s": hold}
+    data = _dataset(plant, handles, context, duration + hold, metadata)
+    data = _from_sample(data, skip, config.log_period)
     noise = np.random.default_rng([check_seed(seed), 3]).standard_normal(data.motor_current.shape)
     return replace(data, motor_current=data.motor_current + current_noise_std * noise), wall
+
+
+@dataclass(frozen=True)
+class HeldStart:
+    """`trajectory` delayed by `hold` [s], at rest at its first point before."""
+
+    trajectory: object
+    hold: float
+
+    @property
+    def num_joints(self) -> int:
+        return self.trajectory.num_joints
+
+    @property
+    def duration(self) -> float:
+        return self.trajectory.duration + self.hold
+
+    def evaluate(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q, q̇, q̈ (T, n) at `times` (T,) [s]."""
+        times = np.asarray(times, dtype=np.float64)
+        q, qd, qdd = self.trajectory.evaluate(np.maximum(times - self.hold, 0.0))
+        before = (times < self.hold)[:, None]
+        return q, np.where(before, 0.0, qd), np.where(before, 0.0, qdd)
+
+
+def _from_sample(data: Dataset, first: int, period: float) -> Dataset:
+    """The samples of `data` from index `first` on, their time k·period from 0 (exactly the
+    update times of blocks of that period, for a replay)."""
+    if first == 0:
+        return data
+    fields = {name: getattr(data, name)[first:] for name in
+              ("q", "qd", "qdd", "tau", "motor_current", "commanded_current", "position_error",
+               "velocity_error", "friction_torque")}
+    return Dataset(time=period * np.arange(data.num_samples - first), **fields, metadata=data.metadata)
 
 
 def advance_with_pushes(simulator: Simulator, plant: MultibodyPlant, pushes: list[Push],

@@ -114,7 +114,7 @@ def test_the_block_on_a_replayed_push_scenario_equals_the_batch_prediction_at_ev
     model = ESTIMATORS["FC"](RigidBodyRegressor(ur10_urdf_text(markers=False)), max_iter=3,
                              train_samples=60).fit(MonitorSignals.from_dataset(train), train.motor_current)
     scene, _ = simulate_with_pushes(circle, joint1_pushes(circle, [0.5], seed=0), 1.5,
-                                    current_noise_std=0.02, seed=2)
+                                    current_noise_std=0.02, seed=2, hold=0.2)   # times re-based
     signals = MonitorSignals.from_dataset(scene)
     batch = model.predict(signals, return_var=False)
     thresholds = fixed_thresholds(train.motor_current, model.predict(

@@ -66,3 +66,15 @@ def test_the_quick_bench_writes_the_headline_keys(tmp_path):
     assert document["headline"]["pushes_total"] == 8
     assert all((tmp_path / name).exists() for name in
                ("collision_rmse_fig4_2.png", "collision_joint1_fig4_3.png"))
+
+
+def test_a_held_start_logs_the_arm_already_carried_from_time_zero():
+    circle = circle_then_rest(UR10Config(), revolutions=0.05)
+    cold, _ = simulate_with_pushes(circle, [], 0.5)
+    held, _ = simulate_with_pushes(circle, [], 0.5, hold=2.0)
+    np.testing.assert_array_equal(held.time, 0.008 * np.arange(held.num_samples))
+    assert held.num_samples == cold.num_samples
+    carried = cold.motor_current[-1, 1]                              # the shoulder, once settled
+    assert abs(carried) > 3.0 and abs(cold.motor_current[0, 1]) < 0.1 * abs(carried)
+    assert abs(held.motor_current[0, 1] - carried) < 0.1 * abs(carried)
+    assert np.abs(held.qdd).max() < 0.5 * np.abs(cold.qdd).max()    # no fall at the start
