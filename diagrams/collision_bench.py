@@ -10,14 +10,18 @@ dynamic (Fig. 4.2). σ_CD = the largest test error of each joint (§4.6.2), for 
 FC and the momentum observer (MO); FC also with the input-dependent threshold.
 Detection: scenario 1, the circle then a rest, 3 pushes on joint 1 while moving and 2 at
 rest; scenario 2, reaching with rests and `random_pushes` pushes on random links.
-The FC CollisionMonitor block runs on the recorded scenario signals (replay) and must
-agree with the batch predictions; monitor cost by timing its model on one thread.
+Estimates are the posterior means in weight-space form (`StepPredictor`: ŵ_j and the RBF
+sums, what the block runs); the kernel form K(x, X) α can lose 1e-2 A to cancellation
+when some linear prior variances are large. The FC CollisionMonitor block runs on the
+recorded scenario signals (`replay_dataset`) and must agree with them; monitor cost by
+timing its model on one thread, with FC's posterior on `timing_posterior_samples`.
 The simulated datasets are written to ``OUT/collision_data/`` (npz).
 """
 
 from __future__ import annotations
 
 import time
+from copy import copy as shallow_copy, deepcopy
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -31,8 +35,8 @@ from robogp.diagrams.collision_scenario import (circle_then_rest, joint1_pushes,
                                                 reaching_with_rests,
                                                 scenario_config, simulate_with_pushes)
 from robogp.diagrams.replay import COLLISION_MONITOR_INPUTS, replay_dataset
-from robogp.models.collision import (ESTIMATORS, CurrentMonitor, MomentumObserver, MonitorSignals,
-                                     StepPredictor, collision_flags, detection_summary,
+from robogp.models.collision import (ESTIMATORS, CurrentEstimator, CurrentMonitor, MomentumObserver,
+                                     MonitorSignals, StepPredictor, collision_flags, detection_summary,
                                      fixed_thresholds, split_rmse, variance_thresholds)
 from robogp.models.arrays import even_subset
 from robogp.models.datasets import Dataset, write_dataset
@@ -50,8 +54,11 @@ PROTOCOL_NOTE = (
     "training by 22 reaching points (about 20000 samples; the thesis 200 points, 80000 "
     "samples), GP posteriors on 2000 samples (thesis 5000), hyperparameters on 300 of "
     "them; test 8 points plus the circle (about 16000 samples; thesis 50 points plus the "
-    "circle, 22000). Speeds are thread CPU time (wall time, which counts the other jobs "
-    "on the machine, is reported beside).")
+    "circle, 22000). Every simulation first holds its start for 3 s, not logged (the "
+    "controller starts from zero current). The monitor's cost is timed with FC's "
+    "posterior on 5000 training samples (its trained hyperparameters), as in the thesis. "
+    "Speeds are thread CPU time (wall time, which counts the other jobs on the machine, "
+    "is reported beside).")
 
 
 @dataclass(frozen=True)
@@ -81,6 +88,8 @@ class CollisionBenchConfig:
     settle_s: float = 2.0
     observer_gain: float = 25.0                     # 1/s
     timing_samples: int = 2000
+    timing_posterior_samples: int = 5000
+    hold_s: float = 3.0
     seed: int = 0
 
 
@@ -88,7 +97,8 @@ QUICK = CollisionBenchConfig(
     train_points=5, test_points=2, posterior_samples=500, train_samples=120, max_iter=12,
     sigma_v_candidates=(1e-2, 3e-2), cv_train_samples=80, cv_max_iter=6, circle_revolutions=0.2,
     circle_rest_s=8.0, joint1_moving_starts=(2.0, 6.0, 10.0), joint1_rest_starts=(15.0, 18.0),
-    random_points=3, random_pushes=3, random_push_spacing=5.0, timing_samples=200)
+    random_points=3, random_pushes=3, random_push_spacing=5.0, timing_samples=200,
+    timing_posterior_samples=1000, hold_s=1.0)
 
 
 def _join(parts: list[Dataset]) -> Dataset:
@@ -110,19 +120,21 @@ def make_data(cfg: CollisionBenchConfig) -> dict:
                                    max_joint_speed=cfg.max_joint_speed)
 
     train_traj = reach(cfg.train_points, 100 + cfg.seed)
+    hold = cfg.hold_s
     train, _ = simulate_with_pushes(train_traj, [], train_traj.duration, config=config,
-                                    current_noise_std=noise, seed=100 + cfg.seed)
+                                    current_noise_std=noise, seed=100 + cfg.seed, hold=hold)
     test_traj = reach(cfg.test_points, 200 + cfg.seed)
     circle = circle_then_rest(config, cfg.circle_revolutions)
     test_parts = [simulate_with_pushes(test_traj, [], test_traj.duration, config=config,
-                                       current_noise_std=noise, seed=200 + cfg.seed)[0],
+                                       current_noise_std=noise, seed=200 + cfg.seed, hold=hold)[0],
                   simulate_with_pushes(circle, [], circle.duration + 2.0, config=config,
-                                       current_noise_std=noise, seed=201 + cfg.seed)[0]]
+                                       current_noise_std=noise, seed=201 + cfg.seed, hold=hold)[0]]
     starts = cfg.joint1_moving_starts + cfg.joint1_rest_starts
     pushes1 = joint1_pushes(circle, starts, 300 + cfg.seed, cfg.force_range, cfg.duration_range)
     cpu = {"joint1": time.process_time()}
     scene1, wall1 = simulate_with_pushes(circle, pushes1, circle.duration + cfg.circle_rest_s,
-                                         config=config, current_noise_std=noise, seed=300 + cfg.seed)
+                                         config=config, current_noise_std=noise, seed=300 + cfg.seed,
+                                         hold=hold)
     cpu["joint1"] = time.process_time() - cpu["joint1"]
     random_traj = reach(cfg.random_points, 400 + cfg.seed)
     starts2 = 5.0 + cfg.random_push_spacing * np.arange(cfg.random_pushes)
@@ -132,7 +144,7 @@ def make_data(cfg: CollisionBenchConfig) -> dict:
     length2 = max(random_traj.duration, starts2[-1] + 5.0)
     cpu["random_links"] = time.process_time()
     scene2, wall2 = simulate_with_pushes(random_traj, pushes2, length2, config=config,
-                                         current_noise_std=noise, seed=400 + cfg.seed)
+                                         current_noise_std=noise, seed=400 + cfg.seed, hold=hold)
     cpu["random_links"] = time.process_time() - cpu["random_links"]
     return {"train": train, "test_parts": test_parts, "test": _join(test_parts),
             "scenarios": {"joint1": (scene1, pushes1, wall1), "random_links": (scene2, pushes2, wall2)},
@@ -211,8 +223,9 @@ def evaluate(cfg: CollisionBenchConfig, data: dict, out: Path, clock: dict) -> B
     test_signals = MonitorSignals.from_dataset(test)
     t0 = time.perf_counter()
     test_phi = regressor(test_signals.q, test_signals.qd, test_signals.qdd)
-    fc_step = StepPredictor(models["FC"], with_variance=True)
-    estimates = {name: m.predict(test_signals, phi=test_phi, return_var=False) for name, m in models.items()}
+    steps = {name: StepPredictor(m, with_variance=name == "FC") for name, m in models.items()}
+    fc_step = steps["FC"]
+    estimates = {name: step.mean(test_signals) for name, step in steps.items()}
     fc_var = fc_step.variance(test_signals, phi=test_phi)
     clock["test_predict_s"] = time.perf_counter() - t0
     rmse = {name: {k: np.asarray(v).tolist() for k, v in
@@ -229,8 +242,7 @@ def evaluate(cfg: CollisionBenchConfig, data: dict, out: Path, clock: dict) -> B
     for key, (scene, pushes, wall) in data["scenarios"].items():
         scene_signals = MonitorSignals.from_dataset(scene)
         scene_phi = regressor(scene_signals.q, scene_signals.qd, scene_signals.qdd)
-        scene_est = {name: m.predict(scene_signals, phi=scene_phi, return_var=False)
-                     for name, m in models.items()}
+        scene_est = {name: step.mean(scene_signals) for name, step in steps.items()}
         residual = {name: scene.motor_current - est for name, est in scene_est.items()}
         residual["MO"] = _observer_residuals([scene], cfg.observer_gain)
         bounds = {name: thresholds[name].values for name in residual}
@@ -245,7 +257,7 @@ def evaluate(cfg: CollisionBenchConfig, data: dict, out: Path, clock: dict) -> B
             flags = collision_flags(signal, bounds[name]).any(axis=1)
             detection[key][name] = detection_summary(scene.time, flags, windows, cfg.settle_s)
             ratios[name] = (np.abs(signal) / bounds[name]).max(axis=1)
-        block = CollisionMonitor(CurrentMonitor(StepPredictor(models["FC"]), thresholds["FC"]), period=0.008)
+        block = CollisionMonitor(CurrentMonitor(fc_step, thresholds["FC"]), period=0.008)
         cpu = time.process_time()
         outputs, replay_wall = replay_dataset(scene, block, COLLISION_MONITOR_INPUTS)
         replay_cpu = time.process_time() - cpu
@@ -265,7 +277,9 @@ def evaluate(cfg: CollisionBenchConfig, data: dict, out: Path, clock: dict) -> B
                 {"SP": bounds["SP"][0], "FC": bounds["FC"][0], "FC_variance": bounds["FC_variance"][:, 0]},
                 windows, out / "collision_joint1_fig4_3.png"))
     figures.insert(0, plot_rmse_bars(rmse, out / "collision_rmse_fig4_2.png"))
-    speed = monitor_speed(models["FC"], thresholds["FC"], variance_rule, data["scenarios"]["joint1"][0],
+    timing_model = conditioned(models["FC"], MonitorSignals.from_dataset(train), train.motor_current,
+                               even_subset(train.num_samples, cfg.timing_posterior_samples))
+    speed = monitor_speed(timing_model, thresholds["FC"], variance_rule, data["scenarios"]["joint1"][0],
                           cfg.timing_samples)
     metrics = {"protocol_note": PROTOCOL_NOTE, "sigma_v": sigma_v, "sigma_v_cv_mse": {str(k): v for k, v in cv_scores.items()},
                "rmse": rmse, "sigma_cd": {name: t.values.tolist() for name, t in thresholds.items()},
@@ -276,6 +290,18 @@ def evaluate(cfg: CollisionBenchConfig, data: dict, out: Path, clock: dict) -> B
                                            "test": test.num_samples}}
     return BenchReport(headline=headline(metrics), metrics=metrics, config=asdict(cfg),
                        figures=[str(path) for path in figures])
+
+
+def conditioned(model: CurrentEstimator, signals: MonitorSignals, current, rows) -> CurrentEstimator:
+    """A copy of the fitted `model` with its trained hyperparameters, its posterior on the
+    samples `rows` of `signals` and `current` (N, n) [A] (for timing at the size of §4.6)."""
+    copy = shallow_copy(model)                     # the same regressor (Drake objects)
+    copy.gps_ = [deepcopy(gp) for gp in model.gps_]
+    designs = copy.designs(signals.rows(rows))
+    targets = (current[rows] - copy.offset_) / copy.scale_
+    for gp, design, target in zip(copy.gps_, designs, targets.T):
+        gp.condition_on(design, torch.as_tensor(target))
+    return copy
 
 
 def monitor_speed(model, fixed, variance_rule, scene: Dataset, count: int) -> dict:
@@ -333,8 +359,8 @@ def headline(metrics: dict) -> dict:
         "sigma_cd_SP_max": float(max(sigma["SP"])),
         "sigma_cd_PP_max": float(max(sigma["PP"])),
         "sigma_cd_MO_max": float(max(sigma["MO"])),
-        "sigma_cd_FC_j1": float(sigma["FC"][0]),
-        "sigma_cd_SP_j1": float(sigma["SP"][0]),
+        "sigma_cd_FC_over_SP_max": float(np.max(np.asarray(sigma["FC"]) / np.asarray(sigma["SP"]))),
+        **{f"sigma_cd_{name}_j{j + 1}": float(v) for name in ("FC", "SP") for j, v in enumerate(sigma[name])},
         "delay_ms_median_FC": 1e3 * float(np.median(delays)) if delays else float("nan"),
         "monitor_us_median": metrics["speed"]["fixed_us_median"],
         "monitor_variance_us_median": metrics["speed"]["variance_us_median"],
