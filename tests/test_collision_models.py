@@ -175,8 +175,14 @@ def test_thresholds_flags_and_the_monitor_step(fitted):
     assert out.collision and out.contacts.tolist() == [True] + [False] * 5
     assert np.allclose(out.estimate, step.mean(signals.rows([3]))[0])
     assert not monitor(signals.rows([3]), current[3]).collision
+    as_vector = CurrentMonitor(step, rule)(signals.augmented()[3], pushed)    # the block's form
+    as_signals = CurrentMonitor(step, rule)(signals.rows([3]), pushed)
+    assert np.array_equal(as_vector.threshold, as_signals.threshold)
+    assert np.array_equal(as_vector.estimate, out.estimate)
     with pytest.raises(ValueError, match="6 finite"):
         monitor(signals.rows([3]), current[3, :5])
+    with pytest.raises(ValueError, match="36 finite"):
+        monitor(np.r_[signals.augmented()[3, :35], np.nan], current[3])
     with pytest.raises(ValueError, match="joints"):
         CurrentMonitor(step, Thresholds("fixed", np.ones(5)))
     with pytest.raises(ValueError, match="with_variance"):
