@@ -32,7 +32,7 @@ from robogp.models.robots import random_chain, ur10_camera_pose, ur10_marker_pos
 from robogp.models.robots.ur10 import ur10_link_frames
 
 UR10_TRUTH = ((0, 1, 2, 3, 4, 5, 6), ("revolute",) * 6, (0, 1, 2, 3, 4, 5))
-CONTROLLER = ControllerConfig(step=0.05, max_iterations=300)
+CONTROLLER = ControllerConfig(step=0.05, max_iterations=1000)
 RENDER_CHUNK = 100                 # D_tr frames a rendering run
 
 
@@ -40,7 +40,8 @@ RENDER_CHUNK = 100                 # D_tr frames a rendering run
 class KinematicsBenchConfig:
     """Protocol: chains and samples; noise [m, rad] of the ideal camera; thresholds ξ_t [m],
     ξ_o [rad]; UR10 way-points (count, ± span [rad] about UR10_WORKSPACE_CENTER), D_tr and
-    D_test sizes, prefixes of D_tr identified, FK training samples, controller targets;
+    D_test sizes, prefixes of D_tr identified, FK training samples and the restarts of its
+    marginal-likelihood training, controller targets;
     camera: "rendered" | "ideal" and the rendered image size [px]; camera_check_frames:
     random views for the MarkerCamera speed and error figures."""
 
@@ -56,17 +57,18 @@ class KinematicsBenchConfig:
     train_samples: int = 2103
     ur10_samples: tuple[int, ...] = (100, 200, 400, 600, 800, 1000, 1300, 1600, 2103)
     fk_train: int = 100
+    fk_restarts: int = 2
     fk_test: int = 2121
     targets: int = 5
     camera: str = "rendered"
-    camera_width: int = 960
-    camera_height: int = 720
+    camera_width: int = 1280
+    camera_height: int = 960
     camera_check_frames: int = 24
     seed: int = 0
 
 
-QUICK = KinematicsBenchConfig(chains=2, train_samples=600, ur10_samples=(300, 600), fk_test=200, targets=2,
-                              camera="ideal", camera_check_frames=6)
+QUICK = KinematicsBenchConfig(chains=2, train_samples=600, ur10_samples=(300, 600), fk_test=200, fk_restarts=0,
+                              targets=2, camera="ideal", camera_check_frames=6)
 
 
 def sinusoid_signals(num_joints: int, samples: int, seed: int, amplitude=(0.05, 0.3)) -> np.ndarray:
@@ -222,13 +224,13 @@ def fk_and_control(config, structure, q, poses, q_test, camera: UR10Camera) -> d
     rng = np.random.default_rng([config.seed, 20])
     train = rng.choice(seen, config.fk_train, replace=False)
     start = time.perf_counter()
-    fk = GPForwardKinematics(structure, seed=config.seed).fit(q[train], poses[train, last])
+    fk = GPForwardKinematics(structure, restarts=config.fk_restarts, seed=config.seed).fit(q[train], poses[train, last])
     fk_train_s = time.perf_counter() - start
     truth = ur10_poses(q_test)[:, last]
     fk_rmse = np.sqrt(np.mean(pose_differences(fk.predict(q_test), truth) ** 2, axis=0))
     ideal = add_camera_noise(ur10_poses(q[train])[:, last:last + 1], config.position_noise, config.rotation_noise,
                              np.random.default_rng([config.seed, 30]))[:, 0]
-    fk_ideal = GPForwardKinematics(structure, seed=config.seed).fit(q[train], ideal)
+    fk_ideal = GPForwardKinematics(structure, restarts=config.fk_restarts, seed=config.seed).fit(q[train], ideal)
     fk_ideal_rmse = np.sqrt(np.mean(pose_differences(fk_ideal.predict(q_test), truth) ** 2, axis=0))
     train_errors = np.linalg.norm(poses[train, last, :3, 3] - ur10_poses(q[train])[:, last, :3, 3], axis=1)
     fk_all = fk.condition_on(q[seen], poses[seen, last])
