@@ -48,10 +48,17 @@ class _Hyperparameters(nn.Module):
         return torch.stack([k(x) for k in self.kernels])
 
     def gram(self, x: torch.Tensor) -> torch.Tensor:
-        """K(X, X) + σ_n² I for every output, (P, N, N)."""
-        gram = self.kernel_gram(x)
-        diagonal = gram.diagonal(dim1=-2, dim2=-1) + self.noise_var[:, None]
-        return torch.diagonal_scatter(gram, diagonal, dim1=-2, dim2=-1)
+        """K(X, X) + σ_n² I for every output, (P, N, N); without autograd, each output's
+        Gram is written into one new array and the noise added in place (no copies)."""
+        if torch.is_grad_enabled():
+            gram = self.kernel_gram(x)
+            diagonal = gram.diagonal(dim1=-2, dim2=-1) + self.noise_var[:, None]
+            return torch.diagonal_scatter(gram, diagonal, dim1=-2, dim2=-1)
+        gram = x.new_empty(len(self.kernels), x.shape[0], x.shape[0])
+        for block, kernel in zip(gram, self.kernels):
+            block.copy_(kernel(x))
+        gram.diagonal(dim1=-2, dim2=-1).add_(self.noise_var[:, None])
+        return gram
 
     def cross(self, xq: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
         return torch.stack([k(xq, x) for k in self.kernels])
