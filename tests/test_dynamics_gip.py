@@ -10,6 +10,7 @@ from robogp.models.dynamics import (GIPMean, gip_feature_count, gip_features, gi
                                     velocity_products)
 from robogp.models.gp import ExactGP
 from robogp.models.dynamics import GIPInverseDynamics
+from robogp.models.dynamics import gip_gram
 from robogp.models.dynamics.gip_gram import GIPProduct
 from robogp.models.kernels import RBF, Linear, Product
 from robogp.models.kernels.base import kernel_from_spec
@@ -135,11 +136,12 @@ def _perturbed_gip_kernel(types, seed):
     return kernel
 
 
-def test_fast_gip_gram_and_its_hyperparameter_gradient_equal_the_plain_product():
+def test_fast_gip_gram_and_its_hyperparameter_gradient_equal_the_plain_product(monkeypatch):
+    monkeypatch.setattr(gip_gram, "BLOCK_ENTRIES", 1100)   # blocks of 7 rows of 150: 21 and a rest
     kernel = _perturbed_gip_kernel(SCARA_TYPES, 10)
     plain = Product(*kernel.kernels)                       # the same factors, generic autograd
     assert isinstance(kernel, GIPProduct)
-    x1 = torch.as_tensor(gip_features(*_states(4, 150, 11), SCARA_TYPES))   # > BLOCK_ROWS rows
+    x1 = torch.as_tensor(gip_features(*_states(4, 150, 11), SCARA_TYPES))
     x2 = torch.as_tensor(gip_features(*_states(4, 9, 12), SCARA_TYPES))
     weights = torch.as_tensor(np.random.default_rng(13).normal(size=(150, 150)))
     for other in (None, x2):
@@ -158,3 +160,16 @@ def test_fast_gip_gram_keeps_input_gradients_and_round_trips_its_spec():
     assert torch.autograd.gradcheck(lambda rows: kernel(rows, x), (x.clone().requires_grad_(True),))
     rebuilt = kernel_from_spec(kernel.spec())
     assert type(rebuilt) is GIPProduct and [f.active for f in rebuilt.kernels] == [f.active for f in kernel.kernels]
+
+
+@pytest.mark.parametrize("friction", [False, True])
+def test_predict_torque_equals_the_exact_gp_posterior_mean(friction):
+    q, qd, qdd = _states(4, 80, 16)
+    tau = np.stack([np.sin(q[:, 0]) * qdd[:, 1], qd[:, 2] ** 2, q[:, 2] * qdd[:, 0], np.cos(q[:, 3])], axis=1)
+    model = GIPInverseDynamics(SCARA_TYPES, friction=friction, max_iter=3).fit(q, qd, qdd, tau)
+    gp = model.gps_[0]
+    rows = [3, 17, 42]
+    design = model._designs(*(torch.as_tensor(v[rows]) for v in (q, qd, qdd)))[0]
+    expected = gp.predict(design, return_var=False).numpy() * model.scale_.numpy() + model.offset_.numpy()
+    answered = np.stack([model.predict_torque(np.concatenate([q[i], qd[i]]), qdd[i]) for i in rows])
+    assert np.allclose(answered, expected, rtol=1e-10, atol=1e-12 * np.abs(expected).max())

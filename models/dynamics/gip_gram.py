@@ -34,16 +34,22 @@ def monomial_expansion(factor: MPK, x: torch.Tensor) -> tuple[torch.Tensor, torc
     return z[:, rows] * z[:, cols], mixed
 
 
-BLOCK_ROWS = 64  # rows of K evaluated at once, so that each factor's block stays in cache
+BLOCK_ENTRIES = 1 << 18  # entries of K (2 MiB) evaluated at once: a factor's block stays in cache
+
+
+def _block_rows(shape) -> int:
+    """Rows of a block of K (N, N'): BLOCK_ENTRIES / N', at least one, at most N."""
+    return max(1, min(shape[0], BLOCK_ENTRIES // max(1, shape[1])))
 
 
 def _chain_forward(left, right, weights) -> torch.Tensor:
-    """Π_f (left_f ∘ weights_f) right_fᵀ (N, N'), BLOCK_ROWS rows at a time."""
+    """Π_f (left_f ∘ weights_f) right_fᵀ (N, N'), `_block_rows` rows at a time."""
     scaled = [a * v for a, v in zip(left, weights)]
     result = left[0].new_empty(left[0].shape[0], right[0].shape[0])
-    scratch = left[0].new_empty(min(BLOCK_ROWS, result.shape[0]), result.shape[1])
-    for start in range(0, result.shape[0], BLOCK_ROWS):
-        rows = slice(start, start + BLOCK_ROWS)
+    step = _block_rows(result.shape)
+    scratch = left[0].new_empty(step, result.shape[1])
+    for start in range(0, result.shape[0], step):
+        rows = slice(start, start + step)
         block = result[rows]
         torch.matmul(scaled[0][rows], right[0].T, out=block)
         for a, b in zip(scaled[1:], right[1:]):
@@ -53,17 +59,18 @@ def _chain_forward(left, right, weights) -> torch.Tensor:
 
 
 def _chain_weight_gradients(left, right, weights, grad) -> list[torch.Tensor]:
-    """Σ_ij G_ij ∂K_ij/∂v_f for every f, K = `_chain_forward`, G = grad (N, N'), BLOCK_ROWS
-    rows at a time: the factors and their prefix products are recomputed per block."""
+    """Σ_ij G_ij ∂K_ij/∂v_f for every f, K = `_chain_forward`, G = grad (N, N'), by blocks
+    of `_block_rows`: the factors and their prefix products are recomputed per block."""
     count = len(left)
     scaled = [a * v for a, v in zip(left, weights)]
     grads = [torch.zeros_like(v) for v in weights]
-    shape = (min(BLOCK_ROWS, grad.shape[0]), grad.shape[1])
+    step = _block_rows(grad.shape)
+    shape = (step, grad.shape[1])
     factors = [grad.new_empty(shape) for _ in range(count)]
     prefixes = factors[:1] + [grad.new_empty(shape) for _ in range(count - 2)]   # Π_{g≤f} k_g
     running, others = grad.new_empty(shape), grad.new_empty(shape)
-    for start in range(0, grad.shape[0], BLOCK_ROWS):
-        rows = slice(start, start + BLOCK_ROWS)
+    for start in range(0, grad.shape[0], step):
+        rows = slice(start, start + step)
         size = grad[rows].shape[0]
         k = [torch.matmul(a[rows], b.T, out=buffer[:size]) for a, b, buffer in zip(scaled, right, factors)]
         for f in range(1, count - 1):
