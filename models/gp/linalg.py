@@ -73,8 +73,7 @@ class _GaussianNegativeLogLikelihood(torch.autograd.Function):
         grad_gram = grad_noise = grad_residual = None
         if ctx.needs_input_grad[0] or ctx.needs_input_grad[1]:
             grad_gram = torch.cholesky_inverse(factor)                          # K⁻¹
-            grad_gram.baddbmm_(alpha[..., :, None], alpha[..., None, :], alpha=-1.0)
-            grad_gram.mul_(0.5 * grad_output)
+            grad_gram.sub_(alpha[..., :, None] * alpha[..., None, :]).mul_(0.5 * grad_output)
             if ctx.needs_input_grad[1]:
                 grad_noise = grad_gram.diagonal(dim1=-2, dim2=-1).sum(-1)
         if ctx.needs_input_grad[2]:
