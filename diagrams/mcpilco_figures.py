@@ -30,12 +30,13 @@ def plot_experience(metrics: dict, path: Path) -> Path:
         mean = np.array([g[f"{key}_mean"] for g in groups])
         std = np.array([g[f"{key}_std"] for g in groups])
         axis.errorbar(x, mean, yerr=std, marker="o", capsize=4, label="MC-PILCO (this run)")
-        peer = metrics.get("pilco", {}).get("experience", {})
+        pilco = metrics.get("pilco")
+        peer = pilco.get("experience", {}) if isinstance(pilco, dict) else {}  # a note string before PILCO ran
         if peer:
             peer_times = sorted(peer, key=float)
             axis.errorbar([float(t) + 0.15 for t in peer_times], [peer[t][f"{key}_mean"] for t in peer_times],
                           yerr=[peer[t][f"{key}_std"] for t in peer_times], marker="s", capsize=4,
-                          color="C3", label=f"TorchRL PILCO ({metrics['pilco']['seeds_ok']} seeds)")
+                          color="C3", label=f"TorchRL PILCO ({pilco['seeds_ok']} seeds)")
         for (name, means), color in zip(THESIS_MEANS.items(), ("C0", "C3")):
             axis.plot(THESIS_EXPERIENCE, means[key], ls="--", marker="x", color=color, alpha=0.6,
                       label=f"{name} (thesis)")
