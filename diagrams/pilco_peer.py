@@ -79,7 +79,7 @@ def transitions(trials: list[Trial]):
                       batch_size=[observation.shape[0]])
 
 
-def expected_cost(world, policy, cost, learner: MCPilcoConfig):
+def imagined_cost(world, policy, cost, learner: MCPilcoConfig):
     """Σ_t E[c(x_t)] over the horizon from the belief N(μ0, diag(σ0²)), by moment matching."""
     from tensordict import TensorDict
 
@@ -126,7 +126,7 @@ def pilco_seed_run(seed: int, config: dict) -> dict:
         costs = []
         for _ in range(peer.steps):
             optimiser.zero_grad()
-            value = expected_cost(world, policy, cost, learner)
+            value = imagined_cost(world, policy, cost, learner)
             value.backward()
             optimiser.step()
             costs.append(float(value.detach()))
