@@ -91,12 +91,17 @@ def test_identifier_converges_to_the_true_structure_and_trains_fk(learned):
     assert np.sqrt(np.mean((fk.predict(q_test)[:, :3, 3] - X_true[:, :3, 3]) ** 2)) < 0.01
 
 
-def test_controller_follows_q_without_a_model_then_descends_e_p(learned):
+def _learned_fk(learned):
+    """The chain, the identifier's FK model (identifying now if it has none yet) and its last marker."""
     chain, block, context, _ = learned
     if block.GetOutputPort("forward_kinematics").Eval(context) is None:
         block.identify_now(context), block.identify_now(context)
     fk = block.GetOutputPort("forward_kinematics").Eval(context)
-    last = fk.structure.marker_sequence[-1]
+    return chain, fk, fk.structure.marker_sequence[-1]
+
+
+def test_controller_follows_q_without_a_model_then_descends_e_p(learned):
+    chain, fk, last = _learned_fk(learned)
     q0, q_target = np.array([0.1, 0.2, -0.1]), np.array([0.3, 0.0, 0.1])
     controller = GPKinematicController(3, 0.1, ControllerConfig(step=0.05))
     c = controller.CreateDefaultContext()
@@ -147,11 +152,7 @@ def test_identifier_pairs_each_observation_with_q_at_its_time_stamp():
 
 
 def test_controller_restarts_its_step_for_a_new_target(learned):
-    chain, block, context, _ = learned
-    if block.GetOutputPort("forward_kinematics").Eval(context) is None:
-        block.identify_now(context), block.identify_now(context)
-    fk = block.GetOutputPort("forward_kinematics").Eval(context)
-    last = fk.structure.marker_sequence[-1]
+    chain, fk, last = _learned_fk(learned)
     controller = GPKinematicController(3, 0.1, ControllerConfig(step=0.05, min_step=1e-3))
     c = controller.CreateDefaultContext()
     controller.GetInputPort("joint_position").FixValue(c, np.zeros(3))
@@ -168,11 +169,7 @@ def test_controller_restarts_its_step_for_a_new_target(learned):
 
 
 def test_controller_with_damping_takes_least_squares_steps_capped_at_its_step(learned):
-    chain, block, context, _ = learned
-    if block.GetOutputPort("forward_kinematics").Eval(context) is None:
-        block.identify_now(context), block.identify_now(context)
-    fk = block.GetOutputPort("forward_kinematics").Eval(context)
-    last = fk.structure.marker_sequence[-1]
+    chain, fk, last = _learned_fk(learned)
     q0, q_target = np.array([0.1, 0.2, -0.1]), np.array([0.5, -0.2, 0.3])
     controller = GPKinematicController(3, 0.1, ControllerConfig(step=0.1, damping=0.05))
     c = controller.CreateDefaultContext()

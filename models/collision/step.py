@@ -169,8 +169,7 @@ class StepPredictor:
         n = self.num_joints
         q, qd, qdd = x[:n], x[n:2 * n], x[2 * n:3 * n]
         mean = np.diagonal(self._torque(q, qd, qdd)).copy()                      # φ_jᵀ ŵ_j
-        sign = np.where(np.abs(qd) < self._deadband, 0.0, np.sign(qd))
-        mean += self._friction[:, 0] * qdd + self._friction[:, 1] * sign + self._friction[:, 2] * qd
+        mean += (drive_friction_features(qd, qdd, self._deadband) * self._friction).sum(axis=1)
         self._rbf.add_to(mean, x[:self._np_width])
         return mean * self._scale + self._offset
 
