@@ -38,7 +38,8 @@ class BenchOptions:
     configuration (None: the bench's protocol); out: output folder; resume: reuse the
     finished runs stored under ``out``; quiet: no progress bars; workers: processes
     that run Monte Carlo runs in parallel; ray: a Ray address ("auto", "local" for Ray's
-    local mode) to run them on instead.
+    local mode) to run them on instead; peer_runs: run the missing runs of a peer
+    baseline (False: summarise only the stored ones, e.g. while a long sweep is unfinished).
     """
 
     quick: bool = False
@@ -48,6 +49,7 @@ class BenchOptions:
     quiet: bool = False
     workers: int = 1
     ray: str | None = None
+    peer_runs: bool = True
 
 
 @dataclass

@@ -1,5 +1,6 @@
 """The ``robogp`` command line: ``robogp demo [--full] [--out DIR] [--no-meshcat]`` and
-``robogp bench NAME [--quick] [--seeds N] [--out DIR] [--resume] [--workers N] [--ray ADDRESS]``."""
+``robogp bench NAME [--quick] [--seeds N] [--out DIR] [--resume] [--workers N] [--ray ADDRESS]
+[--no-peer-runs]``."""
 
 from __future__ import annotations
 
@@ -33,6 +34,9 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--ray", metavar="ADDRESS", default=None,
                        help="run the Monte Carlo runs on a Ray cluster: an address, 'auto', or "
                             "'local' for Ray's local mode (pip install 'robogp[ray]')")
+    bench.add_argument("--no-peer-runs", action="store_true",
+                       help="summarise only the stored runs of a peer baseline (mcpilco's TorchRL "
+                            "PILCO) instead of running the missing ones")
     return parser
 
 
@@ -45,7 +49,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"wrote {run_demo(DemoOptions(not args.full, args.out, not args.no_meshcat), command)}")
         return 0
     options = BenchOptions(quick=args.quick, seeds=args.seeds, out=args.out,
-                           resume=args.resume, quiet=args.quiet, workers=args.workers, ray=args.ray)
+                           resume=args.resume, quiet=args.quiet, workers=args.workers, ray=args.ray,
+                           peer_runs=not args.no_peer_runs)
     try:
         path = run_bench(args.name, options, command=command)
     except KeyboardInterrupt:

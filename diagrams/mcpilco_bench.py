@@ -78,7 +78,7 @@ def seed_run(seed: int, config: dict, checkpoints: str, resume: bool, keep_parti
                        "step_s_median": float(np.median(log.step_seconds)) if log.step_seconds else math.nan,
                        "cost_first": log.costs[0] if log.costs else math.nan,
                        "cost_last": float(np.mean(log.costs[-10:])) if log.costs else math.nan,
-                       "resets": log.resets, "kept_step": log.kept_step})
+                       "resets": log.resets, "restarts": log.restarts, "kept_step": log.kept_step})
     timing_setup = replace(learner.rollout_setup(cfg.timing_particles), horizon=cfg.timing_horizon)
     step_times, step_cpu_times = time_optimisation_step(result.model, result.policy, timing_setup,
                                                         cfg.timing_repeats, seed)
@@ -158,10 +158,13 @@ def run(options: BenchOptions) -> BenchReport:
 
 def pilco_peer_metrics(cfg: MCPilcoBenchConfig, config: dict, store: Path, options: BenchOptions) -> dict:
     """TorchRL PILCO on the seeds of the protocol, summarised as MC-PILCO's experience
-    table; a note instead when the optional extra is not installed."""
+    table; a note instead when the optional extra is not installed. Without
+    `options.peer_runs` only the seeds already stored are summarised."""
     if not peers_available():
         return {"note": PILCO_MISSING, "experience": {}, "seeds_ok": 0, "failed": []}
     runs = [Run(f"seed{k:03d}", {"seed": k, "config": config}) for k in range(options.seeds or cfg.seeds)]
+    if not options.peer_runs:
+        runs = [run for run in runs if options.resume and (store / f"{run.key}.json").is_file()]
     results = run_monte_carlo(runs, pilco_seed_run, store, resume=options.resume, quiet=options.quiet,
                               label="pilco", workers=options.workers, ray=options.ray)
     ok = [r for r in results.values() if not r["failed"]]

@@ -136,3 +136,18 @@ def test_bench_headline_reports_the_pilco_peer_on_the_same_experience_times(tmp_
     assert head["pilco_seeds"] == 2
     assert [head[f"pilco_success_{t}s"] for t in (3, 6, 9, 12)] == [0.0, 0.0, 0.5, 1.0]
     assert plot_experience(metrics, tmp_path / "experience.png").stat().st_size > 0
+
+
+def test_the_pilco_peer_can_summarise_its_stored_seeds_without_running_the_others(tmp_path):
+    """With peer_runs off, a sweep half done is reported on the seeds it stored; nothing runs
+    (a PILCO seed takes minutes)."""
+    pytest.importorskip("torchrl")
+    from robogp.diagrams.bench import BenchOptions
+    from robogp.diagrams.mcpilco_bench import MCPilcoBenchConfig, pilco_peer_metrics
+
+    stored = {"args": {}, **_seed_result([False, False, True, True])}
+    (tmp_path / "seed001.json").write_text(json.dumps(stored))
+    options = BenchOptions(resume=True, quiet=True, peer_runs=False)
+    metrics = pilco_peer_metrics(MCPilcoBenchConfig(), {}, tmp_path, options)
+    assert metrics["seeds_ok"] == 1 and metrics["experience"]["12"]["success_percent"] == 100.0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["seed001.json"]

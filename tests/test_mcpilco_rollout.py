@@ -151,8 +151,22 @@ def test_the_optimisation_stops_after_patience_steps_without_a_new_lowest(model)
     policy = RBFPolicy(units=10, seed=2)
     setup = RolloutSetup((0.0,) * 4, (0.01,) * 4, particles=10, horizon=8)
     log = optimise_policy(model, policy, setup, 100, 0.0, _generator(4),       # Ĵ never falls
-                          monitoring=Monitoring(check_every=10, patience=30))
+                          monitoring=Monitoring(check_every=10, patience=30, plateau=None))
     assert len(log.costs) == 30 and log.kept_step == 0 and log.checks[-1][0] == 30
+
+
+def test_a_policy_stuck_on_the_cost_plateau_is_reinitialised_instead_of_stopping(model):
+    """From hanging, no particle nears upright in 8 steps: Ĵ ≈ H + 1, its maximum, and
+    once `patience` steps pass without a new lowest the policy is drawn afresh, until the
+    steps run out (the same run without `plateau` stops at step 30, test above)."""
+    policy = RBFPolicy(units=10, seed=2)
+    before = policy.centers.detach().clone()
+    setup = RolloutSetup((0.0,) * 4, (0.01,) * 4, particles=10, horizon=8)
+    log = optimise_policy(model, policy, setup, 100, 0.0, _generator(4),
+                          monitoring=Monitoring(check_every=10, patience=30, plateau=0.95))
+    assert min(value for _, value in log.checks) > 0.95 * (setup.horizon + 1)
+    assert 2 <= log.restarts <= 3 and len(log.costs) == 100 and log.resets == 0
+    assert log.kept_step > 0 and not torch.equal(before, policy.centers)
 
 
 class _NaNModel:

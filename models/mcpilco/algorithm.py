@@ -37,8 +37,9 @@ class MCPilcoConfig:
     learning_rate and steps: Adam's for trial 1, then ×learning_rate_decay and
     +steps_increment each trial; dropout: probability of dropping each policy weight at
     the first step of each optimisation, falling linearly to 0 by its last; check_every,
-    patience: the monitoring of each optimisation (`Monitoring`: the policy of the lowest
-    Ĵ checked is kept, and it stops after `patience` steps without a new lowest); l1 [m],
+    patience, plateau: the monitoring of each optimisation (`Monitoring`: the policy of the
+    lowest Ĵ checked is kept, and it stops after `patience` steps without a new lowest,
+    or re-initialises a policy stuck above `plateau` × the maximum Ĵ); l1 [m],
     l2 [rad]: the cost's length scales; device: of the torch tensors; seed: of everything
     random in the learner (the real system has its own).
     x0's distribution is PILCO's cart-pole one (μ0 = 0, σ0 = 0.1 in every component).
@@ -57,12 +58,13 @@ class MCPilcoConfig:
     gp_max_iter: int = 200
     gp_min_noise_std: float = 0.01
     learning_rate: float = 0.01
-    learning_rate_decay: float = 0.8
-    steps: int = 300
+    learning_rate_decay: float = 0.9
+    steps: int = 800
     steps_increment: int = 100
     dropout: float = 0.25
     check_every: int = 20
-    patience: int | None = 200
+    patience: int | None = 300
+    plateau: float | None = 0.95
     l1: float = 1.5
     l2: float = 1.0
     device: str = "cpu"
@@ -142,7 +144,8 @@ def run_mcpilco(config: MCPilcoConfig, system: RealSystem, checkpoint_dir: str |
         generator = torch.Generator().manual_seed(trial_seed(config.seed, trial))
         result.logs.append(optimise_policy(result.model, result.policy, config.rollout_setup(),
                                            steps, learning_rate, generator, config.dropout, progress,
-                                           Monitoring(config.check_every, config.patience)))
+                                           Monitoring(config.check_every, config.patience,
+                                                      config.plateau)))
         result.trials.append(system(trial, result.policy))
         _save(result, checkpoint_dir)
     return result

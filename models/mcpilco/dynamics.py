@@ -61,10 +61,13 @@ def training_set(states: Sequence, forces: Sequence) -> tuple[torch.Tensor, torc
 
 
 class FusedPosterior:
-    """The fitted GPs' posterior (5.3)–(5.4) for both velocities in a few batched tensor
-    ops, for the particle loop: RBF (5.2) plus, when present, the inhomogeneous MPK
-    (5.10), with the hyperparameters and L⁻¹ (Γ = L Lᵀ) frozen at construction. Equal to
+    """The fitted GPs' posterior (5.3)–(5.4) for both velocities in a few tensor ops, for
+    the particle loop: RBF (5.2) plus, when present, the inhomogeneous MPK (5.10), with
+    the hyperparameters and L⁻¹ (Γ = L Lᵀ) frozen at construction. Equal to
     ``ExactGP.posterior`` (zero prior mean) but several times cheaper per step.
+
+    The P GPs are laid side by side (particle-major, (M, P, N)), so each product with the
+    training set is one matrix product with no broadcast copies, forward or backward.
     """
 
     def __init__(self, gp: ExactGP):
@@ -73,36 +76,51 @@ class FusedPosterior:
         with torch.no_grad():
             rbfs, mpks = zip(*(_rbf_and_mpk(kernel) for kernel in gp.kernels_))
             x = gp.X_                                                           # (N, 6)
-            self.inverse_lengthscales = torch.stack([1.0 / k.lengthscales for k in rbfs])[:, None]
-            self.rbf_variance = torch.stack([k.variance for k in rbfs])[:, None, None]   # (P, 1, 1)
-            whitened = x * self.inverse_lengthscales                            # (P, N, 6)
-            self.whitened_t = whitened.transpose(-1, -2)                        # (P, 6, N)
-            self.whitened_norms = (whitened ** 2).sum(-1)[:, None]              # (P, 1, N)
-            self.alpha = gp.alpha_[..., None]                                   # (P, N, 1)
+            self.outputs, self.points = len(rbfs), x.shape[0]                   # P, N
+            inverse_squared = torch.stack([k.lengthscales ** -2 for k in rbfs])  # (P, 6)
+            self.inverse_squared_t = inverse_squared.T                          # (6, P)
+            self.train_scaled = (x * inverse_squared[:, None]).permute(2, 0, 1).reshape(6, -1)  # (6, P·N)
+            self.train_norms = (x ** 2) @ self.inverse_squared_t                # (N, P)
+            self.train_norms = self.train_norms.T                               # (P, N)
+            self.rbf_variance = torch.stack([k.variance for k in rbfs])         # (P,)
+            self.alpha = gp.alpha_                                              # (P, N)
             identity = torch.eye(x.shape[0], dtype=x.dtype, device=x.device)
             inverse_l = torch.linalg.solve_triangular(gp.L_, identity, upper=False)
-            self.inverse_cholesky_t = inverse_l.transpose(-1, -2)               # L⁻ᵀ (P, N, N)
+            self.inverse_cholesky_t = torch.block_diag(*inverse_l.transpose(-1, -2))  # (P·N, P·N)
             self.has_mpk = mpks[0] is not None
             if self.has_mpk:
                 weights = torch.stack([k.factor_weights for k in mpks])         # (P, R, 7)
-                self.mpk_constants = weights[..., 0][:, :, None, None]          # (P, R, 1, 1)
-                self.mpk_weights_t = weights[..., 1:].transpose(-1, -2)         # (P, 6, R)
-                self.mpk_train = (x * weights[:, :, None, 1:]).transpose(-1, -2)  # (P, R, 6, N)
+                self.degree = weights.shape[1]
+                self.mpk_constants = weights[..., 0]                            # (P, R)
+                self.mpk_weights_t = weights[..., 1:].permute(2, 0, 1).reshape(6, -1)  # (6, P·R)
+                self.mpk_train = (weights[:, :, None, 1:] * x).permute(3, 0, 1, 2).reshape(6, -1)  # (6, P·R·N)
 
     def __call__(self, inputs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Latent mean and variance (M, P) at model inputs (M, 6); differentiable."""
-        whitened = inputs * self.inverse_lengthscales                          # (P, M, 6)
-        squared = ((whitened ** 2).sum(-1, keepdim=True) + self.whitened_norms
-                   - 2.0 * whitened @ self.whitened_t)                         # (P, M, N)
-        cross = self.rbf_variance * torch.exp(-0.5 * squared.clamp_min(0.0))
-        prior = self.rbf_variance[:, :, 0]                                      # (P, 1)
+        m, p, n = inputs.shape[0], self.outputs, self.points
+        squared_inputs = inputs ** 2
+        squared = ((squared_inputs @ self.inverse_squared_t)[:, :, None] + self.train_norms
+                   - 2.0 * (inputs @ self.train_scaled).view(m, p, n))          # (M, P, N)
+        cross = self.rbf_variance[:, None] * torch.exp(-0.5 * squared)            # rounding: ≤ 1 + 1e-15
+        prior = self.rbf_variance                                               # (P,)
         if self.has_mpk:
-            cross = cross + (self.mpk_constants + inputs @ self.mpk_train).prod(1)
-            prior = prior + (self.mpk_constants[:, :, 0, 0][:, None]
-                             + (inputs ** 2) @ self.mpk_weights_t).prod(-1)      # (P, M)
-        mean = (cross @ self.alpha)[..., 0]
-        variance = prior - ((cross @ self.inverse_cholesky_t) ** 2).sum(-1)     # k Γ⁻¹ kᵀ = ‖L⁻¹ kᵀ‖²
-        return mean.T, variance.T.clamp_min(0.0)
+            factors = (inputs @ self.mpk_train).view(m, p, self.degree, n) + self.mpk_constants[..., None]
+            cross = cross + _product(factors.unbind(2))
+            prior_factors = (squared_inputs @ self.mpk_weights_t).view(m, p, self.degree) + self.mpk_constants
+            prior = prior + _product(prior_factors.unbind(2))                   # (M, P)
+        mean = (cross * self.alpha).sum(-1)
+        whitened = (cross.reshape(m, p * n) @ self.inverse_cholesky_t)          # L⁻¹ kᵀ per GP
+        variance = prior - (whitened ** 2).view(m, p, n).sum(-1)                # k Γ⁻¹ kᵀ = ‖L⁻¹ kᵀ‖²
+        return mean, variance.clamp_min(0.0)
+
+
+def _product(factors: Sequence[torch.Tensor]) -> torch.Tensor:
+    """The product of the MPK's factors, as plain multiplications: ``prod``'s backward
+    guards against zeros and costs several times more in the particle loop."""
+    result = factors[0]
+    for factor in factors[1:]:
+        result = result * factor
+    return result
 
 
 def _rbf_and_mpk(kernel: Kernel) -> tuple[RBF, MPK | None]:

@@ -39,10 +39,14 @@ class Monitoring:
     """How the optimisation is watched: every `check_every` steps Ĵ is estimated without
     dropout on one fixed draw of particles (the same at every check), the policy of the
     lowest such Ĵ is kept and returned, and the optimisation stops once `patience` steps
-    have passed without a new lowest (None: never early)."""
+    have passed without a new lowest (None: never early). If by then the lowest Ĵ is still
+    above `plateau` × its maximum (H + 1: every state at cost 1), no particle has come
+    near upright and the gradient is nil: the policy is re-initialised and the
+    optimisation goes on with the steps left instead (None: never)."""
 
     check_every: int = 20
     patience: int | None = 200
+    plateau: float | None = 0.95
 
 
 @dataclass
@@ -57,6 +61,7 @@ class OptimisationLog:
     total_seconds: float = 0.0
     total_cpu_seconds: float = 0.0
     resets: int = 0
+    restarts: int = 0
     checks: list[tuple[int, float]] = field(default_factory=list)
     kept_step: int = 0
 
@@ -93,7 +98,8 @@ def optimise_policy(model: SpeedIntegrationModel, policy: RBFPolicy, setup: Roll
                     monitoring: Monitoring = Monitoring()) -> OptimisationLog:
     """Up to `steps` Adam updates of the policy on fresh particles each step, with policy
     dropout annealed from `dropout` to 0 (`annealed_dropout`), watched by `monitoring`;
-    leaves `policy` at the best policy checked and returns the log.
+    leaves `policy` at the best policy checked and returns the log. A policy stuck on the
+    cost's plateau is re-initialised from `generator` (`Monitoring.plateau`).
 
     A non-finite Ĵ is drawn again with new particles; if that fails too, the policy is
     re-initialised from `generator` (both with a warning) and the step is skipped.
@@ -102,12 +108,17 @@ def optimise_policy(model: SpeedIntegrationModel, policy: RBFPolicy, setup: Roll
     optimiser = torch.optim.Adam(policy.parameters(), lr=learning_rate)
     check_seed = int(torch.randint(2 ** 62, (1,), generator=generator))
     best = _Best(policy)
+    restarted = 0                                             # the step of the last restart
     start, cpu_start = time.perf_counter(), time.thread_time()
     for step in tqdm(range(steps), desc="policy", disable=not progress, leave=False):
         if step % monitoring.check_every == 0:
             _check(model, policy, setup, check_seed, step, log, best)
-            if monitoring.patience is not None and step - best.step >= monitoring.patience:
-                break
+            if monitoring.patience is not None and step - max(best.step, restarted) >= monitoring.patience:
+                if not _on_plateau(best.value, setup, monitoring):
+                    break
+                policy.reset_parameters(generator)
+                optimiser = torch.optim.Adam(policy.parameters(), lr=learning_rate)
+                restarted, log.restarts = step, log.restarts + 1
         tic, cpu_tic = time.perf_counter(), time.thread_time()
         mask = dropout_mask(policy.units, annealed_dropout(dropout, step, steps), generator,
                             policy.weights.device)
@@ -133,6 +144,11 @@ def optimise_policy(model: SpeedIntegrationModel, policy: RBFPolicy, setup: Roll
     log.total_seconds = time.perf_counter() - start
     log.total_cpu_seconds = time.thread_time() - cpu_start
     return log
+
+
+def _on_plateau(cost: float, setup: RolloutSetup, monitoring: Monitoring) -> bool:
+    """Whether Ĵ = `cost` lies on the plateau where no particle nears the target."""
+    return monitoring.plateau is not None and cost > monitoring.plateau * (setup.horizon + 1)
 
 
 class _Best:
