@@ -5,9 +5,11 @@ One Monte Carlo run is one seed: random exploration, then `trials` policy trials
 the Drake cart-pole (measurement noise on), with a checkpoint after each trial. Experience
 is counted as the seconds of data the policy was trained on: trial k's policy is the
 "3k s" one (exploration included, its own trial excluded). Success: upright within 10°
-for the last 1 s. Model study (Fig. 5.5): RBF+MPK and RBF alone fitted on the same 3 s of
-exploration, particles rolled out under the seed's final policy, against that policy's
-real trial; RMSE of the wrapped pole angle over the particles, per time step.
+for the last 1 s. Model study (Fig. 5.5): RBF+MPK and RBF alone fitted on the same 3 s
+of exploration, particles rolled out under the seed's final policy, against that
+policy's real trial; RMSE of the wrapped pole angle over the particles, per time step.
+The headline's optimisation step is timed after the sweep, on an idle machine (each
+seed's own timing, taken while `workers` runs share the cores, is kept too).
 """
 
 from __future__ import annotations
@@ -26,8 +28,8 @@ from robogp.diagrams.mcpilco_cartpole import CartPoleTrialConfig, system_for
 from robogp.diagrams.mcpilco_figures import plot_experience, plot_model_study, plot_particles
 from robogp.diagrams.pilco_peer import PilcoPeerConfig, peers_available, pilco_seed_run
 from robogp.models.mcpilco import (MCPilcoConfig, SpeedIntegrationModel, initial_particles,
-                                   latest_checkpoint, rollout, run_mcpilco, time_optimisation_step,
-                                   trial_metrics)
+                                   latest_checkpoint, load_checkpoint, rollout, run_mcpilco,
+                                   time_optimisation_step, trial_metrics)
 
 EXPERIENCE_COUNTING = ("experience = seconds of real data the policy was trained on: the policy of "
                        "trial k (k = 1..4) learned from the 3 s exploration and trials 1..k-1, so its "
@@ -144,6 +146,7 @@ def run(options: BenchOptions) -> BenchReport:
                               quiet=options.quiet, label="mcpilco", workers=options.workers,
                               ray=options.ray)
     metrics = summarise(results, cfg)
+    metrics["idle_timing"] = idle_step_timing(cfg, Path(runs[0].args["checkpoints"]))
     metrics["pilco"] = pilco_peer_metrics(cfg, config, out / f"{name}_pilco_runs", options)
     first = results[runs[0].key]
     figures = [plot_experience(metrics, out / "mcpilco_experience.png")]
@@ -154,6 +157,23 @@ def run(options: BenchOptions) -> BenchReport:
                                      out / "mcpilco_model_study.png")]
     return BenchReport(headline=headline(metrics, options), metrics=metrics, config=config,
                        figures=[str(path) for path in figures])
+
+
+def idle_step_timing(cfg: MCPilcoBenchConfig, checkpoints: Path) -> dict:
+    """One-thread optimisation-step times [s] (M = timing_particles, H = timing_horizon) on
+    the final model and policy of the first seed, measured after the sweep, when no other
+    run shares the machine; {} when that seed left no model."""
+    try:
+        result = load_checkpoint(latest_checkpoint(checkpoints))
+    except FileNotFoundError:
+        return {}
+    if result.model is None:
+        return {}
+    setup = replace(result.config.rollout_setup(cfg.timing_particles), horizon=cfg.timing_horizon)
+    wall, cpu = time_optimisation_step(result.model, result.policy, setup, cfg.timing_repeats,
+                                       result.config.seed)
+    return {"seed": result.config.seed, "training_points": int(result.model.gp_.X_.shape[0]),
+            "step_s_median": float(np.median(wall)), "step_cpu_s_median": float(np.median(cpu))}
 
 
 def pilco_peer_metrics(cfg: MCPilcoBenchConfig, config: dict, store: Path, options: BenchOptions) -> dict:
@@ -235,7 +255,9 @@ def headline(metrics: dict, options: BenchOptions) -> dict:
         head[f"pilco_time_up_{seconds}s"] = group.get("time_up_mean", math.nan)
         head[f"pilco_cart_distance_{seconds}s"] = group.get("cart_distance_mean", math.nan)
     steps = metrics["opt_step_s_median_per_seed"]
-    head["opt_step_s_median"] = float(np.median(steps)) if steps else math.nan
+    head["opt_step_s_median_in_sweep"] = float(np.median(steps)) if steps else math.nan
+    head["opt_step_s_median"] = metrics.get("idle_timing", {}).get("step_s_median",
+                                                                    head["opt_step_s_median_in_sweep"])
     cpu_steps = metrics["opt_step_cpu_s_median_per_seed"]
     head["opt_step_cpu_s_median"] = float(np.median(cpu_steps)) if cpu_steps else math.nan
     trial_times = [t for seed in metrics["trial_opt_s"] for t in seed]

@@ -51,6 +51,17 @@ def test_checkpoints_round_trip_with_weights_only(tmp_path):
     assert [len(log.costs) for log in loaded.logs] == [3, 5]          # steps grow over trials
 
 
+def test_the_idle_step_timing_uses_the_final_model_of_the_checkpoints(tmp_path):
+    from robogp.diagrams.mcpilco_bench import MCPilcoBenchConfig, idle_step_timing
+
+    cfg = MCPilcoBenchConfig(timing_repeats=2, timing_particles=4, timing_horizon=3)
+    assert idle_step_timing(cfg, tmp_path / "none") == {}
+    run_mcpilco(TINY, _pendulum_system, tmp_path)
+    timing = idle_step_timing(cfg, tmp_path)
+    assert timing["seed"] == 3 and timing["training_points"] == 2 * TINY.horizon   # trials 0 and 1
+    assert 0.0 < timing["step_s_median"] < 10.0
+
+
 def test_a_resumed_run_continues_to_the_same_policy(tmp_path):
     whole = run_mcpilco(TINY, _pendulum_system, tmp_path / "whole")
     run_mcpilco(replace(TINY, trials=1), _pendulum_system, tmp_path / "split")
@@ -122,6 +133,9 @@ def test_bench_headline_counts_success_as_a_fraction_per_experience_time():
     assert head["opt_step_cpu_s_median"] == 0.1 and head["trial_opt_cpu_s_max"] == 20.0
     assert head["model_rmse_rbf_mpk"] == pytest.approx(0.15) and head["model_rmse_rbf"] == pytest.approx(0.35)
     assert np.isnan(head["pilco_success_12s"])
+    assert head["opt_step_s_median"] == head["opt_step_s_median_in_sweep"] == 0.2
+    metrics["idle_timing"] = {"step_s_median": 0.05}
+    assert headline(metrics, BenchOptions())["opt_step_s_median"] == 0.05
 
 
 def test_bench_headline_reports_the_pilco_peer_on_the_same_experience_times(tmp_path):
