@@ -157,7 +157,7 @@ def test_the_optimisation_stops_after_patience_steps_without_a_new_lowest(model)
 
 def test_a_policy_stuck_on_the_cost_plateau_is_reinitialised_instead_of_stopping(model):
     """From hanging, no particle nears upright in 8 steps: Ĵ ≈ H + 1, its maximum, and
-    once `patience` steps pass without a new lowest the policy is drawn afresh, until the
+    every `patience` steps the policy is drawn afresh, even when Ĵ crept down, until the
     steps run out (the same run without `plateau` stops at step 30, test above)."""
     policy = RBFPolicy(units=10, seed=2)
     before = policy.centers.detach().clone()
@@ -165,7 +165,7 @@ def test_a_policy_stuck_on_the_cost_plateau_is_reinitialised_instead_of_stopping
     log = optimise_policy(model, policy, setup, 100, 0.0, _generator(4),
                           monitoring=Monitoring(check_every=10, patience=30, plateau=0.95))
     assert min(value for _, value in log.checks) > 0.95 * (setup.horizon + 1)
-    assert 2 <= log.restarts <= 3 and len(log.costs) == 100 and log.resets == 0
+    assert log.restarts == 3 and len(log.costs) == 100 and log.resets == 0
     assert log.kept_step > 0 and not torch.equal(before, policy.centers)
 
 

@@ -39,10 +39,10 @@ class Monitoring:
     """How the optimisation is watched: every `check_every` steps Ĵ is estimated without
     dropout on one fixed draw of particles (the same at every check), the policy of the
     lowest such Ĵ is kept and returned, and the optimisation stops once `patience` steps
-    have passed without a new lowest (None: never early). If by then the lowest Ĵ is still
-    above `plateau` × its maximum (H + 1: every state at cost 1), no particle has come
-    near upright and the gradient is nil: the policy is re-initialised and the
-    optimisation goes on with the steps left instead (None: never)."""
+    have passed without a new lowest (None: never early). While the lowest Ĵ stays above
+    `plateau` × its maximum (H + 1: every state at cost 1), no particle comes near
+    upright and the gradient is all but nil: every `patience` steps the policy is
+    re-initialised instead, and the optimisation goes on with the steps left (None: never)."""
 
     check_every: int = 20
     patience: int | None = 200
@@ -113,9 +113,10 @@ def optimise_policy(model: SpeedIntegrationModel, policy: RBFPolicy, setup: Roll
     for step in tqdm(range(steps), desc="policy", disable=not progress, leave=False):
         if step % monitoring.check_every == 0:
             _check(model, policy, setup, check_seed, step, log, best)
-            if monitoring.patience is not None and step - max(best.step, restarted) >= monitoring.patience:
-                if not _on_plateau(best.value, setup, monitoring):
-                    break
+            action = _monitoring_action(step, best, restarted, setup, monitoring)
+            if action == "stop":
+                break
+            if action == "restart":
                 policy.reset_parameters(generator)
                 optimiser = torch.optim.Adam(policy.parameters(), lr=learning_rate)
                 restarted, log.restarts = step, log.restarts + 1
@@ -146,9 +147,18 @@ def optimise_policy(model: SpeedIntegrationModel, policy: RBFPolicy, setup: Roll
     return log
 
 
-def _on_plateau(cost: float, setup: RolloutSetup, monitoring: Monitoring) -> bool:
-    """Whether Ĵ = `cost` lies on the plateau where no particle nears the target."""
-    return monitoring.plateau is not None and cost > monitoring.plateau * (setup.horizon + 1)
+def _monitoring_action(step: int, best: "_Best", restarted: int, setup: RolloutSetup,
+                       monitoring: Monitoring) -> str:
+    """At a check: "restart" a policy still on the plateau `patience` steps after its
+    (re)start, "stop" after `patience` steps without a new lowest, else "go"."""
+    if monitoring.patience is None:
+        return "go"
+    on_plateau = monitoring.plateau is not None and best.value > monitoring.plateau * (setup.horizon + 1)
+    if on_plateau and step - restarted >= monitoring.patience:
+        return "restart"
+    if step - max(best.step, restarted) >= monitoring.patience:
+        return "stop"
+    return "go"
 
 
 class _Best:
