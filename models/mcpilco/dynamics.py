@@ -67,7 +67,8 @@ class FusedPosterior:
     ``ExactGP.posterior`` (zero prior mean) but several times cheaper per step.
 
     The P GPs are laid side by side (particle-major, (M, P, N)), so each product with the
-    training set is one matrix product with no broadcast copies, forward or backward.
+    training set is one matrix product with no broadcast copies, forward or backward; L⁻ᵀ
+    is block-diagonal (P·N, P·N), twice the flops of P products but one call.
     """
 
     def __init__(self, gp: ExactGP):
@@ -80,8 +81,7 @@ class FusedPosterior:
             inverse_squared = torch.stack([k.lengthscales ** -2 for k in rbfs])  # (P, 6)
             self.inverse_squared_t = inverse_squared.T                          # (6, P)
             self.train_scaled = (x * inverse_squared[:, None]).permute(2, 0, 1).reshape(6, -1)  # (6, P·N)
-            self.train_norms = (x ** 2) @ self.inverse_squared_t                # (N, P)
-            self.train_norms = self.train_norms.T                               # (P, N)
+            self.train_norms = ((x ** 2) @ self.inverse_squared_t).T           # (P, N)
             self.rbf_variance = torch.stack([k.variance for k in rbfs])         # (P,)
             self.alpha = gp.alpha_                                              # (P, N)
             identity = torch.eye(x.shape[0], dtype=x.dtype, device=x.device)
@@ -101,7 +101,7 @@ class FusedPosterior:
         squared_inputs = inputs ** 2
         squared = ((squared_inputs @ self.inverse_squared_t)[:, :, None] + self.train_norms
                    - 2.0 * (inputs @ self.train_scaled).view(m, p, n))          # (M, P, N)
-        cross = self.rbf_variance[:, None] * torch.exp(-0.5 * squared)            # rounding: ≤ 1 + 1e-15
+        cross = self.rbf_variance[:, None] * torch.exp(-0.5 * squared)          # squared ≥ −1e-15: no clamp
         prior = self.rbf_variance                                               # (P,)
         if self.has_mpk:
             factors = (inputs @ self.mpk_train).view(m, p, self.degree, n) + self.mpk_constants[..., None]
