@@ -8,14 +8,16 @@ is counted as the seconds of data the policy was trained on: trial k's policy is
 for the last 1 s. Model study (Fig. 5.5): RBF+MPK and RBF alone fitted on the same 3 s
 of exploration, particles rolled out under the seed's final policy, against that
 policy's real trial; RMSE of the wrapped pole angle over the particles, per time step.
-The headline's optimisation step is timed after the sweep, on an idle machine (each
-seed's own timing, taken while `workers` runs share the cores, is kept too).
+The headline's optimisation step, and the longest trial optimisation once more, are
+timed after the sweep on an idle machine (the seeds' own timings, taken while `workers`
+runs share the cores, are kept too).
 """
 
 from __future__ import annotations
 
 import math
 import shutil
+import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -27,9 +29,10 @@ from robogp.diagrams.montecarlo import Run, run_monte_carlo
 from robogp.diagrams.mcpilco_cartpole import CartPoleTrialConfig, system_for
 from robogp.diagrams.mcpilco_figures import plot_experience, plot_model_study, plot_particles
 from robogp.diagrams.pilco_peer import PilcoPeerConfig, peers_available, pilco_seed_run
-from robogp.models.mcpilco import (MCPilcoConfig, SpeedIntegrationModel, initial_particles,
-                                   latest_checkpoint, load_checkpoint, rollout, run_mcpilco,
-                                   time_optimisation_step, trial_metrics)
+from robogp.models.mcpilco import (MCPilcoConfig, SpeedIntegrationModel, checkpoint_path,
+                                   initial_particles, latest_checkpoint, learn_policy,
+                                   load_checkpoint, rollout, run_mcpilco, time_optimisation_step,
+                                   trial_metrics)
 
 EXPERIENCE_COUNTING = ("experience = seconds of real data the policy was trained on: the policy of "
                        "trial k (k = 1..4) learned from the 3 s exploration and trials 1..k-1, so its "
@@ -147,6 +150,8 @@ def run(options: BenchOptions) -> BenchReport:
                               ray=options.ray)
     metrics = summarise(results, cfg)
     metrics["idle_timing"] = idle_step_timing(cfg, Path(runs[0].args["checkpoints"]))
+    metrics["idle_longest_trial"] = idle_longest_trial(
+        results, {run.key: Path(run.args["checkpoints"]) for run in runs})
     metrics["pilco"] = pilco_peer_metrics(cfg, config, out / f"{name}_pilco_runs", options)
     first = results[runs[0].key]
     figures = [plot_experience(metrics, out / "mcpilco_experience.png")]
@@ -174,6 +179,32 @@ def idle_step_timing(cfg: MCPilcoBenchConfig, checkpoints: Path) -> dict:
                                        result.config.seed)
     return {"seed": result.config.seed, "training_points": int(result.model.gp_.X_.shape[0]),
             "step_s_median": float(np.median(wall)), "step_cpu_s_median": float(np.median(cpu))}
+
+
+def idle_longest_trial(results: dict, checkpoints: dict[str, Path]) -> dict:
+    """The sweep's longest trial optimisation (by CPU time) run again from its seed's
+    checkpoint of the trial before, on one thread after the sweep, when no other run
+    shares the machine: its wall and CPU times [s], and whether it took the same number of
+    steps as in the sweep (it is deterministic); {} when that checkpoint is gone."""
+    candidates = [(t.get("opt_cpu_s", 0.0), key, k) for key, r in results.items() if not r["failed"]
+                  for k, t in enumerate(r["trials"], start=1)]
+    if not candidates:
+        return {}
+    sweep_cpu, key, trial = max(candidates)
+    path = checkpoint_path(checkpoints[key], trial - 1)
+    if not path.is_file():
+        return {}
+    before = load_checkpoint(path)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        start, cpu_start = time.perf_counter(), time.thread_time()
+        _, log = learn_policy(before.config, before.trials, before.policy)
+        wall, cpu = time.perf_counter() - start, time.thread_time() - cpu_start
+    finally:
+        torch.set_num_threads(threads)
+    return {"run": key, "trial": trial, "sweep_cpu_s": sweep_cpu, "wall_s": wall, "cpu_s": cpu,
+            "same_steps": len(log.costs) == results[key]["trials"][trial - 1]["steps"]}
 
 
 def pilco_peer_metrics(cfg: MCPilcoBenchConfig, config: dict, store: Path, options: BenchOptions) -> dict:
@@ -264,6 +295,7 @@ def headline(metrics: dict, options: BenchOptions) -> dict:
     head["trial_opt_s_max"] = max(trial_times) if trial_times else math.nan
     trial_cpu = [t for seed in metrics["trial_opt_cpu_s"] for t in seed]
     head["trial_opt_cpu_s_max"] = max(trial_cpu) if trial_cpu else math.nan
+    head["trial_opt_idle_s"] = metrics.get("idle_longest_trial", {}).get("wall_s", math.nan)
     pairs = [pair for seed in metrics["cost_first_last"] for pair in seed]
     head["cost_fell_fraction"] = float(np.mean([last < first for first, last in pairs])) if pairs else math.nan
     head["model_rmse_rbf_mpk"] = metrics["model_rmse_mean"]["rbf+mpk"]

@@ -62,6 +62,19 @@ def test_the_idle_step_timing_uses_the_final_model_of_the_checkpoints(tmp_path):
     assert 0.0 < timing["step_s_median"] < 10.0
 
 
+def test_the_longest_trial_is_optimised_again_from_its_checkpoint_with_the_same_steps(tmp_path):
+    from robogp.diagrams.mcpilco_bench import idle_longest_trial
+
+    result = run_mcpilco(TINY, _pendulum_system, tmp_path)
+    trials = [{"opt_cpu_s": log.total_cpu_seconds, "steps": len(log.costs)} for log in result.logs]
+    trials[0]["opt_cpu_s"] = 99.0                                   # the "longest": trial 1
+    results = {"seed003": {"failed": False, "trials": trials}}
+    again = idle_longest_trial(results, {"seed003": tmp_path})
+    assert again["run"] == "seed003" and again["trial"] == 1 and again["sweep_cpu_s"] == 99.0
+    assert again["same_steps"] and again["wall_s"] > 0.0
+    assert idle_longest_trial(results, {"seed003": tmp_path / "gone"}) == {}
+
+
 def test_a_resumed_run_continues_to_the_same_policy(tmp_path):
     whole = run_mcpilco(TINY, _pendulum_system, tmp_path / "whole")
     run_mcpilco(replace(TINY, trials=1), _pendulum_system, tmp_path / "split")
@@ -134,8 +147,10 @@ def test_bench_headline_counts_success_as_a_fraction_per_experience_time():
     assert head["model_rmse_rbf_mpk"] == pytest.approx(0.15) and head["model_rmse_rbf"] == pytest.approx(0.35)
     assert np.isnan(head["pilco_success_12s"])
     assert head["opt_step_s_median"] == head["opt_step_s_median_in_sweep"] == 0.2
-    metrics["idle_timing"] = {"step_s_median": 0.05}
-    assert headline(metrics, BenchOptions())["opt_step_s_median"] == 0.05
+    assert np.isnan(head["trial_opt_idle_s"])
+    metrics["idle_timing"], metrics["idle_longest_trial"] = {"step_s_median": 0.05}, {"wall_s": 30.0}
+    head = headline(metrics, BenchOptions())
+    assert head["opt_step_s_median"] == 0.05 and head["trial_opt_idle_s"] == 30.0
 
 
 def test_bench_headline_reports_the_pilco_peer_on_the_same_experience_times(tmp_path):

@@ -136,19 +136,28 @@ def run_mcpilco(config: MCPilcoConfig, system: RealSystem, checkpoint_dir: str |
         result.trials.append(system(0, None))
         _save(result, checkpoint_dir)
     for trial in range(len(result.trials), config.trials + 1):
-        result.model = SpeedIntegrationModel(config.kernel, config.mpk_degree, config.period,
-                                             config.device, config.gp_min_noise_std)
-        result.model.fit([t.states for t in result.trials], [t.forces for t in result.trials],
-                         seed=config.seed, max_iter=config.gp_max_iter)
-        learning_rate, steps = config.schedule(trial)
-        generator = torch.Generator().manual_seed(trial_seed(config.seed, trial))
-        result.logs.append(optimise_policy(result.model, result.policy, config.rollout_setup(),
-                                           steps, learning_rate, generator, config.dropout, progress,
-                                           Monitoring(config.check_every, config.patience,
-                                                      config.plateau)))
+        result.model, log = learn_policy(config, result.trials, result.policy, progress)
+        result.logs.append(log)
         result.trials.append(system(trial, result.policy))
         _save(result, checkpoint_dir)
     return result
+
+
+def learn_policy(config: MCPilcoConfig, trials: list[Trial], policy: RBFPolicy,
+                 progress: bool = False) -> tuple[SpeedIntegrationModel, OptimisationLog]:
+    """The learning step before trial k = len(trials): fits the GP model on `trials`
+    (0..k−1) and optimises `policy` in place on it with trial k's schedule and seed."""
+    trial = len(trials)
+    model = SpeedIntegrationModel(config.kernel, config.mpk_degree, config.period, config.device,
+                                  config.gp_min_noise_std)
+    model.fit([t.states for t in trials], [t.forces for t in trials], seed=config.seed,
+              max_iter=config.gp_max_iter)
+    learning_rate, steps = config.schedule(trial)
+    generator = torch.Generator().manual_seed(trial_seed(config.seed, trial))
+    log = optimise_policy(model, policy, config.rollout_setup(), steps, learning_rate, generator,
+                          config.dropout, progress,
+                          Monitoring(config.check_every, config.patience, config.plateau))
+    return model, log
 
 
 def checkpoint_path(checkpoint_dir: str | Path, trial: int) -> Path:
