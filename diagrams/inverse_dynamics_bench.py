@@ -35,6 +35,7 @@ from robogp.diagrams.inverse_dynamics_figures import (plot_gmse_curve, plot_join
 from robogp.diagrams.inverse_dynamics_loop import TrackingConfig, compare_tracking, motor_torque
 from robogp.diagrams.scara import ScaraConfig
 from robogp.diagrams.ur10 import UR10Config
+from robogp.models.arrays import torch_threads
 from robogp.models.datasets import Dataset
 from robogp.models.gp import ExactGP
 from robogp.models.dynamics import (FEInverseDynamics, GIPInverseDynamics, NNInverseDynamics,
@@ -216,9 +217,7 @@ def loop_friction_run(seed: int, config: dict) -> dict:
 
 def speed(cfg: InverseDynamicsBenchConfig, repeats: int = 200) -> dict:
     """One-thread timings of GIP at N = timing_samples (random UR10-like inputs)."""
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
+    with torch_threads(1):
         rng = np.random.default_rng(cfg.seed)
         n, count = 6, cfg.timing_samples
         q, qd, qdd = rng.uniform(-2, 2, (3, count, n))
@@ -237,8 +236,6 @@ def speed(cfg: InverseDynamicsBenchConfig, repeats: int = 200) -> dict:
             single.negative_log_marginal_likelihood().backward()
 
         gradient = [_seconds(nlml_gradient) for _ in range(3)]
-    finally:
-        torch.set_num_threads(previous)
     return {"samples": count, "predict_us_median": 1e6 * float(np.median(predict)),
             "nlml_grad_s_median": float(np.median(gradient))}
 

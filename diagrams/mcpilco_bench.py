@@ -29,6 +29,7 @@ from robogp.diagrams.montecarlo import Run, run_monte_carlo
 from robogp.diagrams.mcpilco_cartpole import CartPoleTrialConfig, system_for
 from robogp.diagrams.mcpilco_figures import plot_experience, plot_model_study, plot_particles
 from robogp.diagrams.pilco_peer import PilcoPeerConfig, peers_available, pilco_seed_run
+from robogp.models.arrays import torch_threads
 from robogp.models.mcpilco import (MCPilcoConfig, SpeedIntegrationModel, checkpoint_path,
                                    initial_particles, latest_checkpoint, learn_policy,
                                    load_checkpoint, rollout, run_mcpilco, time_optimisation_step,
@@ -195,14 +196,10 @@ def idle_longest_trial(results: dict, checkpoints: dict[str, Path]) -> dict:
     if not path.is_file():
         return {}
     before = load_checkpoint(path)
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
+    with torch_threads(1):
         start, cpu_start = time.perf_counter(), time.thread_time()
         _, log = learn_policy(before.config, before.trials, before.policy)
         wall, cpu = time.perf_counter() - start, time.thread_time() - cpu_start
-    finally:
-        torch.set_num_threads(threads)
     return {"run": key, "trial": trial, "sweep_cpu_s": sweep_cpu, "wall_s": wall, "cpu_s": cpu,
             "same_steps": len(log.costs) == results[key]["trials"][trial - 1]["steps"]}
 

@@ -74,16 +74,13 @@ def run_monte_carlo(runs: list[Run], fn: RunFunction, store: Path, *, resume: bo
 def attempt(fn: RunFunction, args: dict[str, Any]) -> dict[str, Any]:
     """fn(**args) on RUN_THREADS torch threads, with its outcome; a run that raises is
     data, not the end of the sweep."""
-    import torch
+    from robogp.models.arrays import torch_threads
 
-    threads = torch.get_num_threads()
-    torch.set_num_threads(RUN_THREADS)
-    try:
-        return {"failed": False, "args": args, **fn(**args)}
-    except Exception as error:
-        return {"failed": True, "args": args, "error": repr(error), "traceback": traceback.format_exc()}
-    finally:
-        torch.set_num_threads(threads)
+    with torch_threads(RUN_THREADS):
+        try:
+            return {"failed": False, "args": args, **fn(**args)}
+        except Exception as error:
+            return {"failed": True, "args": args, "error": repr(error), "traceback": traceback.format_exc()}
 
 
 def _on_process_pool(pending: list[Run], fn: RunFunction, record, workers: int) -> None:

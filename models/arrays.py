@@ -5,12 +5,24 @@ Public models accept numpy arrays or torch tensors and answer in the same kind.
 
 from __future__ import annotations
 
-from typing import Any
+from contextlib import contextmanager
+from typing import Any, Iterator
 
 import numpy as np
 import torch
 
 DEFAULT_DTYPE = torch.float64
+
+
+@contextmanager
+def torch_threads(count: int) -> Iterator[None]:
+    """Runs the block on `count` torch threads, restoring the previous count afterwards."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(count)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
 
 
 def as_tensor(

@@ -26,6 +26,23 @@ def test_a_failed_run_is_recorded_and_the_others_go_on(tmp_path):
     assert json.loads((tmp_path / "run3.json").read_text())["failed"] is True
 
 
+def test_a_run_has_its_own_torch_threads_and_the_count_is_restored_even_when_it_raises(tmp_path):
+    import torch
+
+    from robogp.diagrams.montecarlo import RUN_THREADS
+
+    previous = torch.get_num_threads()
+    torch.set_num_threads(RUN_THREADS + 1)
+    try:
+        seen = run_monte_carlo([Run("threads", {})], lambda: {"threads": torch.get_num_threads()},
+                               tmp_path, quiet=True)
+        run_monte_carlo([Run("run3", {"value": 3})], _square, tmp_path, quiet=True)
+        assert seen["threads"]["threads"] == RUN_THREADS
+        assert torch.get_num_threads() == RUN_THREADS + 1
+    finally:
+        torch.set_num_threads(previous)
+
+
 def test_resume_reruns_only_the_missing_runs(tmp_path):
     runs = [Run(f"run{k}", {"value": k}) for k in range(4)]
     run_monte_carlo(runs[:2], _square, tmp_path, quiet=True)

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import torch
 from tqdm import tqdm
 
-from robogp.models.arrays import DEFAULT_DTYPE
+from robogp.models.arrays import DEFAULT_DTYPE, torch_threads
 from robogp.models.mcpilco.cost import ANGLE_LENGTH_SCALE, CART_LENGTH_SCALE, expected_cost
 from robogp.models.mcpilco.dynamics import SpeedIntegrationModel
 from robogp.models.mcpilco.policy import RBFPolicy
@@ -190,13 +190,9 @@ def time_optimisation_step(model: SpeedIntegrationModel, policy: RBFPolicy, setu
                            repeats: int = 10, seed: int = 0) -> tuple[list[float], list[float]]:
     """Wall and thread CPU times [s] of `repeats` optimisation steps (rollout, backward,
     Adam) on one thread, on a copy of the policy; torch's thread count is restored afterwards."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
+    with torch_threads(1):
         timed = RBFPolicy(policy.units, policy.force_limit).to(policy.weights.device)
         timed.load_state_dict(policy.state_dict())
         log = optimise_policy(model, timed, setup, repeats + 1, 1e-3,
                               torch.Generator().manual_seed(int(seed)))
-    finally:
-        torch.set_num_threads(threads)
     return log.step_seconds[1:], log.step_cpu_seconds[1:]
