@@ -73,6 +73,9 @@ def test_parametric_torque_equals_the_regressor_times_each_parameter_row(regress
     reference = regressor(q[None], qd[None], qdd[None])[0] @ parameters.T
     assert np.allclose(torque(q, qd, qdd), reference.T, atol=1e-9)
     assert np.abs(reference).max() > 10.0
+    still = np.zeros(6)
+    load = regressor(q[None], still[None], still[None])[0] @ parameters.T
+    assert np.allclose(torque.static_load(q), load.T, atol=1e-9) and np.abs(load).max() > 10.0
 
 
 def test_friction_features_and_gate_by_hand():
@@ -129,6 +132,25 @@ def test_pp_fits_a_current_whose_mean_is_the_arm_weight_to_the_noise(regressor):
     assert rmse.max() < 0.05, rmse
 
 
+def test_fc_linear_features_are_pps_then_the_gated_static_load_row_and_control_features(fitted, regressor):
+    models, (signals, _) = fitted
+    phi = regressor(signals.q, signals.qd, signals.qdd)
+    P = regressor.num_parameters
+    load = regressor(signals.q, np.zeros_like(signals.q), np.zeros_like(signals.q))
+    for j in (0, 3):
+        pp = models["PP"].linear_features(signals, phi)[j]
+        fc = models["FC"].linear_features(signals, phi)[j]
+        still = np.abs(signals.qd[:, j]) < SIGMA_V
+        assert 0 < still.sum() < signals.num_samples
+        control = np.stack([signals.position_error[:, j], signals.velocity_error[:, j],
+                            signals.commanded_current[:, j]], axis=1)
+        assert fc.shape == (signals.num_samples, 2 * P + 6) and pp.shape == (signals.num_samples, P + 3)
+        assert np.array_equal(fc[:, :P], pp[:, :P])                  # the deadbands of sign(q̇) differ
+        assert np.allclose(fc[still, P + 3:2 * P + 3], load[still, j], rtol=1e-12, atol=1e-12)
+        assert np.array_equal(fc[still, 2 * P + 3:], control[still])
+        assert not fc[~still, P + 3:].any()
+
+
 def test_fc_learns_the_quasi_static_current_that_pp_and_sp_cannot(trained):
     models, (signals, current) = trained
     rmse = {name: split_rmse(current, m.predict(signals, return_var=False), signals.qd, SIGMA_V)
@@ -136,6 +158,7 @@ def test_fc_learns_the_quasi_static_current_that_pp_and_sp_cannot(trained):
     fc, pp, sp = (rmse[k]["quasi_static"] for k in ("FC", "PP", "SP"))
     assert ((fc < pp) & (fc < sp)).sum() >= 4
     assert np.median(fc / pp) < 0.5 and np.median(fc / sp) < 0.5
+    assert fc.max() < 3 * 0.05, fc        # at rest i = i_c + noise (0.05 A): FC comes near it
     assert (rmse["FC"]["dynamic"] < 1.5 * rmse["PP"]["dynamic"] + 0.05).all()
 
 

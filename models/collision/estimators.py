@@ -8,7 +8,8 @@ by the drive and kinetic-friction features (`drive_friction_features`), w̄ = 0,
 - PP: nothing else (4.7);
 - SP: an RBF on x = [q, q̇, q̈] (3.7 with that PP);
 - FC: a_j(x) k_RBF(x̄, x̄') a_j(x') on the augmented input x̄ (4.8), a_j = 1 when
-  |q̇_j| < σ_v (4.10), so the non-parametric part acts only in quasi-static samples.
+  |q̇_j| < σ_v (4.10), so the non-parametric part acts only in quasi-static samples; and
+  φ_j extended by a_j Φ^d_j(q, 0, 0) and a_j [e_q,j, ė_q,j, i_c,j] (`FCCurrentEstimator`).
 
 Each joint's current is divided by its RMS value, not centred: the priors have zero
 mean, and Φ^d has no constant column to absorb a subtracted mean (on the UR10's
@@ -32,13 +33,13 @@ import torch
 
 from robogp.models.arrays import even_subset
 from robogp.models.collision.signals import (VELOCITY_RESOLUTION, MonitorSignals, QuasiStaticGate,
-                                             check_sigma_v,
-                                             drive_friction_features)
+                                             check_sigma_v, drive_friction_features, quasi_static)
 from robogp.models.dynamics import RigidBodyRegressor
 from robogp.models.gp import ExactGP
 from robogp.models.kernels import RBF, Kernel, Linear, VerticalRescaling
 
 FRICTION_FEATURES = 3
+GATED_CONTROL = ("position_error", "velocity_error", "commanded_current")
 
 
 class CurrentEstimator:
@@ -75,11 +76,15 @@ class CurrentEstimator:
         if phi.shape != expected:
             raise ValueError(f"phi: expected the regressor rows of shape {expected}, got {phi.shape}")
         np_inputs = self.np_inputs(signals)
-        designs = []
-        for j in range(self.num_joints):
-            friction = drive_friction_features(signals.qd[:, j], signals.qdd[:, j], self.sign_deadband)
-            designs.append(torch.as_tensor(np.hstack([np_inputs, phi[:, j], friction])))
-        return designs
+        return [torch.as_tensor(np.hstack([np_inputs, features]))
+                for features in self.linear_features(signals, phi)]
+
+    def linear_features(self, signals: MonitorSignals, phi: np.ndarray) -> list[np.ndarray]:
+        """The linear kernel's features of each joint j: [Φ^d_j, q̈_j, sign q̇_j, q̇_j]
+        (N, P + 3), from the regressor rows phi (N, n, P)."""
+        return [np.hstack([phi[:, j], drive_friction_features(signals.qd[:, j], signals.qdd[:, j],
+                                                               self.sign_deadband)])
+                for j in range(self.num_joints)]
 
     def np_inputs(self, signals: MonitorSignals) -> np.ndarray:
         """The non-parametric part's input: the first `np_blocks` blocks of x̄ (4.8),
@@ -179,7 +184,17 @@ class SPCurrentEstimator(CurrentEstimator):
 
 
 class FCCurrentEstimator(CurrentEstimator):
-    """FC (4.10): the PP of (4.7) plus the RBF on x̄ (4.8) gated by a_j (|q̇_j| < σ_v)."""
+    """FC (4.10): the PP of (4.7) plus the RBF on x̄ (4.8) gated by a_j (|q̇_j| < σ_v), and
+    in the linear kernel, also gated by a_j, the static load's regressor row Φ^d_j(q, 0, 0)
+    and the control features e_q,j, ė_q,j, i_c,j (`GATED_CONTROL`).
+
+    The gated linear terms are ours, not the thesis': a stuck joint's current is what its
+    controller commands (stiction holds any torque below break-away), i_c,j minus a
+    rigid-body load, which these features represent exactly while the RBF on 6n inputs
+    had to learn it (on the UR10 bench it did for joints 1, 5, 6 but not for the loaded
+    joints 2–4). An external torque below break-away moves nothing, so no current model
+    sees it; one above it moves the joint, which closes the gate.
+    """
 
     name = "FC"
     np_blocks = 6
@@ -190,6 +205,23 @@ class FCCurrentEstimator(CurrentEstimator):
 
     def _options(self):
         return {**super()._options(), "sigma_v": self.sigma_v}
+
+    def linear_features(self, signals, phi):
+        """PP's features, then a_j Φ^d_j(q, 0, 0) (the static load's row) and a_j [e_q,j,
+        ė_q,j, i_c,j]: (N, 2P + 6) a joint."""
+        gate = quasi_static(signals.qd, self.sigma_v)                           # (N, n)
+        load = self.static_rows(signals.q, gate.any(axis=1))
+        return [np.hstack([features, gate[:, j, None] * load[:, j], gate[:, j, None] * np.stack(
+                    [getattr(signals, name)[:, j] for name in GATED_CONTROL], axis=1)])
+                for j, features in enumerate(super().linear_features(signals, phi))]
+
+    def static_rows(self, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """Φ^d(q, 0, 0) (N, n, P) at the samples `rows` (N,) bool selects, 0 at the others."""
+        load = np.zeros((q.shape[0], self.num_joints, self.regressor.num_parameters))
+        if rows.any():
+            still = np.zeros((int(rows.sum()), self.num_joints))
+            load[rows] = self.regressor(q[rows], still, still)
+        return load
 
     @property
     def sign_deadband(self):
@@ -206,7 +238,7 @@ class FCCurrentEstimator(CurrentEstimator):
 
 
 ESTIMATORS = {"PP": PPCurrentEstimator, "SP": SPCurrentEstimator, "FC": FCCurrentEstimator}
-SAVE_FORMAT = 1
+SAVE_FORMAT = 2                 # 2: FC's gated linear features
 
 
 def load_current_estimator(directory, regressor: RigidBodyRegressor) -> CurrentEstimator:

@@ -8,7 +8,8 @@ prior variances, α_j = (K_j + σ_n² I)⁻¹ y_j, and s_j, o_j the target scale
 where R_j are the samples the non-parametric part sees (all for SP, the quasi-static
 ones for FC, none for PP) and x̃ its input. φ_j(x)ᵀ ŵ_j is one Drake inverse dynamics
 at the parameters ŵ_j (`ParametricTorque`), so a sample costs n + 1 of them plus
-O(|R_j|) — not the regressor's 10 a body.
+O(|R_j|) — not the regressor's 10 a body. FC's gated static load a_j Φ^d_j(q, 0, 0) ŵ'_j
+is one more such evaluation, at a sample where some joint is still.
 
 The latent variance (PP and FC), with C = (K_j + σ_n² I)⁻¹, k_R = k_RBF(X̃_R, x̃) and
 a = a_j(x) ∈ {0, 1}:
@@ -30,7 +31,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from robogp.models.collision.estimators import CurrentEstimator
+from robogp.models.collision.estimators import (FRICTION_FEATURES, GATED_CONTROL, CurrentEstimator,
+                                                FCCurrentEstimator)
 from robogp.models.collision.parametric import ParametricTorque
 from robogp.models.collision.signals import MonitorSignals, drive_friction_features
 from robogp.models.kernels import RBF, Linear, Sum, VerticalRescaling
@@ -148,11 +150,16 @@ class StepPredictor:
         self.num_joints = estimator.num_joints
         self.with_variance = with_variance
         self._joints = [_JointPosterior(gp, with_variance) for gp in estimator.gps_]
-        num_params = estimator.regressor.num_parameters
-        self._torque = ParametricTorque(estimator.regressor,
-                                        [j.weights[:num_params] for j in self._joints])
+        P, F = estimator.regressor.num_parameters, FRICTION_FEATURES
+        weights = np.stack([j.weights for j in self._joints])                   # (n, P + 3 [+ P + 3])
+        self._gated = isinstance(estimator, FCCurrentEstimator)
+        self._torque = ParametricTorque(estimator.regressor, weights[:, :P])
         self._scale, self._offset = estimator.scale_, estimator.offset_
-        self._friction = np.stack([j.weights[num_params:] for j in self._joints])   # (n, 3)
+        self._friction = weights[:, P:P + F]                                     # (n, 3)
+        if self._gated:
+            self._sigma_v = estimator.sigma_v
+            self._load = ParametricTorque(estimator.regressor, weights[:, P + F:2 * P + F])
+            self._control = weights[:, 2 * P + F:]                               # (n, 3)
         self._rbf = _RBFStack(self._joints)
         self._np_width = estimator.np_blocks * self.num_joints
         self._deadband = estimator.sign_deadband
@@ -170,6 +177,10 @@ class StepPredictor:
         q, qd, qdd = x[:n], x[n:2 * n], x[2 * n:3 * n]
         mean = np.diagonal(self._torque(q, qd, qdd)).copy()                      # φ_jᵀ ŵ_j
         mean += (drive_friction_features(qd, qdd, self._deadband) * self._friction).sum(axis=1)
+        if self._gated and (still := np.abs(qd) < self._sigma_v).any():
+            control = x[3 * n:].reshape(len(GATED_CONTROL), n).T                  # (n, 3)
+            gated = np.diagonal(self._load.static_load(q)) + (control * self._control).sum(axis=1)
+            mean += np.where(still, gated, 0.0)              # a_j (Φ^d_j(q, 0, 0) ŵ'_j + controlᵀ ŵ''_j)
         self._rbf.add_to(mean, x[:self._np_width])
         return mean * self._scale + self._offset
 
@@ -182,10 +193,9 @@ class StepPredictor:
         phi = self.estimator.regressor_rows(signals) if phi is None else phi
         x_np = self.estimator.np_inputs(signals)
         variance = np.empty((signals.num_samples, self.num_joints))
+        linear = self.estimator.linear_features(signals, phi)
         for j, joint in enumerate(self._joints):
-            friction = drive_friction_features(signals.qd[:, j], signals.qdd[:, j],
-                                               self.estimator.sign_deadband)
-            features = np.hstack([phi[:, j], friction])                      # (N, F)
+            features = linear[j]                                                 # (N, F)
             value = np.einsum("nf,fg,ng->n", features, joint.S, features)
             on, k = joint.rbf_terms(x_np)
             if on.any():
