@@ -35,9 +35,9 @@ from robogp.diagrams.collision_scenario import (circle_then_rest, joint1_pushes,
                                                 reaching_with_rests,
                                                 scenario_config, simulate_with_pushes)
 from robogp.diagrams.replay import COLLISION_MONITOR_INPUTS, replay_dataset
-from robogp.models.collision import (ESTIMATORS, CurrentEstimator, CurrentMonitor, MomentumObserver,
-                                     MonitorSignals, StepPredictor, collision_flags, detection_summary,
-                                     fixed_thresholds, split_rmse, variance_thresholds)
+from robogp.models.collision import (ESTIMATORS, CurrentEstimator, CurrentMonitor, FCCurrentEstimator,
+                                     MomentumObserver, MonitorSignals, StepPredictor, collision_flags,
+                                     detection_summary, fixed_thresholds, split_rmse, variance_thresholds)
 from robogp.models.arrays import even_subset
 from robogp.models.datasets import Dataset, write_dataset
 from robogp.models.drives import UR10_DRIVE
@@ -212,7 +212,7 @@ def evaluate(cfg: CollisionBenchConfig, data: dict, out: Path, clock: dict) -> B
     clock["sigma_v_cv_s"] = time.perf_counter() - start
     models, train_s = {}, {}
     for name, kind in ESTIMATORS.items():
-        extra = {"sigma_v": sigma_v} if name == "FC" else {}
+        extra = {"sigma_v": sigma_v} if issubclass(kind, FCCurrentEstimator) else {}
         t0 = time.perf_counter()
         models[name] = kind(regressor, max_iter=cfg.max_iter, train_samples=cfg.train_samples,
                             seed=cfg.seed, **extra).fit(signals, current, phi=phi)
@@ -369,7 +369,13 @@ def headline(metrics: dict) -> dict:
         "monitor_wall_us_median": metrics["speed"]["fixed_wall_us_median"],
         "sigma_v": metrics["sigma_v"],
     }
-    for name in ("PP", "SP", "FC"):
+    fcg_qs = np.asarray(rmse["FCG"]["quasi_static"])
+    head.update({"fcg_qs_rmse_best_joints": int(((fcg_qs < pp_qs) & (fcg_qs < sp_qs)).sum()),
+                 "pushes_detected_FCG": count("FCG", "detected"),
+                 "false_positives_FCG": count("FCG", "false_positives"),
+                 "sigma_cd_FCG_over_SP_max": float(np.max(np.asarray(sigma["FCG"]) / np.asarray(sigma["SP"]))),
+                 **{f"sigma_cd_FCG_j{j + 1}": float(v) for j, v in enumerate(sigma["FCG"])}})
+    for name in ("PP", "SP", "FC", "FCG"):
         for j, value in enumerate(rmse[name]["quasi_static"]):
             head[f"qs_rmse_{name}_j{j + 1}"] = value
         for j, value in enumerate(rmse[name]["dynamic"]):

@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-ORDER = ("PP", "SP", "FC")
+ORDER = ("PP", "SP", "FC", "FCG")
 
 
 def plot_rmse_bars(rmse: dict[str, dict[str, list[float]]], path: Path) -> Path:
@@ -22,7 +22,7 @@ def plot_rmse_bars(rmse: dict[str, dict[str, list[float]]], path: Path) -> Path:
     width = 0.8 / len(ORDER)
     for axis, split, title in zip(axes, ("dynamic", "quasi_static"), ("dynamic", "quasi-static")):
         for k, name in enumerate(ORDER):
-            axis.bar(np.arange(joints) + (k - 1) * width, rmse[name][split], width, label=name)
+            axis.bar(np.arange(joints) + (k - (len(ORDER) - 1) / 2) * width, rmse[name][split], width, label=name)
         axis.set_ylabel("RMSE [A]")
         axis.set_title(title, fontsize=9)
         axis.grid(alpha=0.3, axis="y")

@@ -26,7 +26,6 @@ from robogp.diagrams.inverse_dynamics_loop import motor_torque
 from robogp.diagrams.kinematics_camera import UR10_WORKSPACE_CENTER
 from robogp.models.collision import (FCCurrentEstimator, MonitorSignals, StepPredictor, Thresholds,
                                      fixed_thresholds, load_current_estimator)
-from robogp.models.collision.estimators import SAVE_FORMAT as CURRENT_MODEL_FORMAT
 from robogp.models.arrays import even_subset
 from robogp.models.dynamics import GIPInverseDynamics, RigidBodyRegressor, load_gp_estimator
 from robogp.models.kinematics.waypoints import random_waypoints, waypoint_trajectory
@@ -135,13 +134,11 @@ def _save_models(models: UR10DemoModels, config: UR10DemoConfig, directory: Path
 
 
 def _load_models(config: UR10DemoConfig, directory: Path | None) -> UR10DemoModels | None:
-    """The models saved in `directory` with this very config and the current model's
-    present save format, or None."""
+    """The models saved in `directory` with this very config, or None."""
     if directory is None or not (Path(directory) / "models.json").exists():
         return None
     meta = json.loads((Path(directory) / "models.json").read_text())
-    saved = json.loads((Path(directory) / "current_model" / "estimator.json").read_text())
-    if meta["config"] != json.loads(json.dumps(asdict(config))) or saved.get("format") != CURRENT_MODEL_FORMAT:
+    if meta["config"] != json.loads(json.dumps(asdict(config))):
         return None
     regressor = RigidBodyRegressor(ur10_urdf_text(markers=False))
     return UR10DemoModels(load_gp_estimator(Path(directory) / "feedforward"),

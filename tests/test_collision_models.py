@@ -47,7 +47,7 @@ def fit_all(regressor, max_iter):
     signals, current = synthetic(regressor, 240, 0)
     phi = regressor(signals.q, signals.qd, signals.qdd)
     models = {name: kind(regressor, max_iter=max_iter, train_samples=None, seed=0,
-                         **({"sigma_v": SIGMA_V} if name == "FC" else {})).fit(signals, current, phi=phi)
+                         **({"sigma_v": SIGMA_V} if name.startswith("FC") else {})).fit(signals, current, phi=phi)
               for name, kind in ESTIMATORS.items()}
     return models, synthetic(regressor, 60, 1)
 
@@ -132,14 +132,14 @@ def test_pp_fits_a_current_whose_mean_is_the_arm_weight_to_the_noise(regressor):
     assert rmse.max() < 0.05, rmse
 
 
-def test_fc_linear_features_are_pps_then_the_gated_static_load_row_and_control_features(fitted, regressor):
+def test_fcg_linear_features_are_pps_then_the_gated_static_load_row_and_control_features(fitted, regressor):
     models, (signals, _) = fitted
     phi = regressor(signals.q, signals.qd, signals.qdd)
     P = regressor.num_parameters
     load = regressor(signals.q, np.zeros_like(signals.q), np.zeros_like(signals.q))
     for j in (0, 3):
         pp = models["PP"].linear_features(signals, phi)[j]
-        fc = models["FC"].linear_features(signals, phi)[j]
+        fc = models["FCG"].linear_features(signals, phi)[j]
         still = np.abs(signals.qd[:, j]) < SIGMA_V
         assert 0 < still.sum() < signals.num_samples
         control = np.stack([signals.position_error[:, j], signals.velocity_error[:, j],
@@ -155,10 +155,10 @@ def test_fc_learns_the_quasi_static_current_that_pp_and_sp_cannot(trained):
     models, (signals, current) = trained
     rmse = {name: split_rmse(current, m.predict(signals, return_var=False), signals.qd, SIGMA_V)
             for name, m in models.items()}
-    fc, pp, sp = (rmse[k]["quasi_static"] for k in ("FC", "PP", "SP"))
+    fc, pp, sp, fcg = (rmse[k]["quasi_static"] for k in ("FC", "PP", "SP", "FCG"))
     assert ((fc < pp) & (fc < sp)).sum() >= 4
     assert np.median(fc / pp) < 0.5 and np.median(fc / sp) < 0.5
-    assert fc.max() < 3 * 0.05, fc        # at rest i = i_c + noise (0.05 A): FC comes near it
+    assert fcg.max() < 3 * 0.05 < fc.max(), (fcg, fc)   # at rest i = i_c + noise (0.05 A)
     assert (rmse["FC"]["dynamic"] < 1.5 * rmse["PP"]["dynamic"] + 0.05).all()
 
 

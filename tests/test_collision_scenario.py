@@ -61,7 +61,8 @@ def test_the_quick_bench_writes_the_headline_keys(tmp_path):
     keys = ("joints", "fc_qs_rmse_best_joints", "fc_dyn_rmse_over_pp_max", "pushes_total",
             "pushes_detected_FC", "pushes_detected_SP", "pushes_detected_PP", "pushes_detected_MO",
             "false_positives_FC", "collision_free_s", "sigma_cd_FC_max", "sigma_cd_SP_max",
-            "delay_ms_median_FC", "monitor_us_median", "scenario_realtime_factor")
+            "delay_ms_median_FC", "monitor_us_median", "scenario_realtime_factor",
+            "fcg_qs_rmse_best_joints", "pushes_detected_FCG", "false_positives_FCG", "sigma_cd_FCG_over_SP_max")
     assert set(keys) <= set(document["headline"])
     assert document["headline"]["pushes_total"] == 8
     assert all((tmp_path / name).exists() for name in

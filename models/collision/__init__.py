@@ -1,11 +1,11 @@
 """Collision detection from motor currents (thesis ch. 4): the PP, SP and FC current
-models, their one-sample posterior, thresholds and detection figures, and the
+models (and our FCG), their one-sample posterior, thresholds and detection figures, and the
 generalized-momentum observer that learns nothing."""
 
 from robogp.models.collision.detection import (Thresholds, collision_flags, detection_summary,
                                                fixed_thresholds, split_rmse, variance_thresholds)
 from robogp.models.collision.estimators import (ESTIMATORS, CurrentEstimator, FCCurrentEstimator,
-                                                PPCurrentEstimator, SPCurrentEstimator,
+                                                FCGCurrentEstimator, PPCurrentEstimator, SPCurrentEstimator,
                                                 load_current_estimator)
 from robogp.models.collision.momentum import MomentumObserver
 from robogp.models.collision.monitor import CurrentMonitor, MonitorOutput
@@ -14,7 +14,7 @@ from robogp.models.collision.signals import MonitorSignals, QuasiStaticGate, con
 from robogp.models.collision.step import StepPredictor
 
 __all__ = ["Thresholds", "collision_flags", "detection_summary", "fixed_thresholds", "split_rmse",
-           "variance_thresholds", "ESTIMATORS", "CurrentEstimator", "FCCurrentEstimator",
+           "variance_thresholds", "ESTIMATORS", "CurrentEstimator", "FCCurrentEstimator", "FCGCurrentEstimator",
            "PPCurrentEstimator", "SPCurrentEstimator", "load_current_estimator", "MomentumObserver", "CurrentMonitor",
            "MonitorOutput", "ParametricTorque", "MonitorSignals", "QuasiStaticGate", "concatenate",
            "quasi_static", "StepPredictor"]

@@ -8,8 +8,9 @@ by the drive and kinetic-friction features (`drive_friction_features`), w̄ = 0,
 - PP: nothing else (4.7);
 - SP: an RBF on x = [q, q̇, q̈] (3.7 with that PP);
 - FC: a_j(x) k_RBF(x̄, x̄') a_j(x') on the augmented input x̄ (4.8), a_j = 1 when
-  |q̇_j| < σ_v (4.10), so the non-parametric part acts only in quasi-static samples; and
-  φ_j extended by a_j Φ^d_j(q, 0, 0) and a_j [e_q,j, ė_q,j, i_c,j] (`FCCurrentEstimator`).
+  |q̇_j| < σ_v (4.10), so the non-parametric part acts only in quasi-static samples;
+- FCG (ours): FC with φ_j extended by a_j Φ^d_j(q, 0, 0) and a_j [e_q,j, ė_q,j, i_c,j]
+  (`FCGCurrentEstimator`).
 
 Each joint's current is divided by its RMS value, not centred: the priors have zero
 mean, and Φ^d has no constant column to absorb a subtracted mean (on the UR10's
@@ -40,6 +41,7 @@ from robogp.models.kernels import RBF, Kernel, Linear, VerticalRescaling
 
 FRICTION_FEATURES = 3
 GATED_CONTROL = ("position_error", "velocity_error", "commanded_current")
+LOAD_RESOLUTION = 1e-9          # of a regressor entry at rest [N·m per unit parameter]
 
 
 class CurrentEstimator:
@@ -184,17 +186,7 @@ class SPCurrentEstimator(CurrentEstimator):
 
 
 class FCCurrentEstimator(CurrentEstimator):
-    """FC (4.10): the PP of (4.7) plus the RBF on x̄ (4.8) gated by a_j (|q̇_j| < σ_v), and
-    in the linear kernel, also gated by a_j, the static load's regressor row Φ^d_j(q, 0, 0)
-    and the control features e_q,j, ė_q,j, i_c,j (`GATED_CONTROL`).
-
-    The gated linear terms are ours, not the thesis': a stuck joint's current is what its
-    controller commands (stiction holds any torque below break-away), i_c,j minus a
-    rigid-body load, which these features represent exactly while the RBF on 6n inputs
-    had to learn it (on the UR10 bench it did for joints 1, 5, 6 but not for the loaded
-    joints 2–4). An external torque below break-away moves nothing, so no current model
-    sees it; one above it moves the joint, which closes the gate.
-    """
+    """FC (4.10): the PP of (4.7) plus the RBF on x̄ (4.8) gated by a_j (|q̇_j| < σ_v)."""
 
     name = "FC"
     np_blocks = 6
@@ -205,23 +197,6 @@ class FCCurrentEstimator(CurrentEstimator):
 
     def _options(self):
         return {**super()._options(), "sigma_v": self.sigma_v}
-
-    def linear_features(self, signals, phi):
-        """PP's features, then a_j Φ^d_j(q, 0, 0) (the static load's row) and a_j [e_q,j,
-        ė_q,j, i_c,j]: (N, 2P + 6) a joint."""
-        gate = quasi_static(signals.qd, self.sigma_v)                           # (N, n)
-        load = self.static_rows(signals.q, gate.any(axis=1))
-        return [np.hstack([features, gate[:, j, None] * load[:, j], gate[:, j, None] * np.stack(
-                    [getattr(signals, name)[:, j] for name in GATED_CONTROL], axis=1)])
-                for j, features in enumerate(super().linear_features(signals, phi))]
-
-    def static_rows(self, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        """Φ^d(q, 0, 0) (N, n, P) at the samples `rows` (N,) bool selects, 0 at the others."""
-        load = np.zeros((q.shape[0], self.num_joints, self.regressor.num_parameters))
-        if rows.any():
-            still = np.zeros((int(rows.sum()), self.num_joints))
-            load[rows] = self.regressor(q[rows], still, still)
-        return load
 
     @property
     def sign_deadband(self):
@@ -237,8 +212,46 @@ class FCCurrentEstimator(CurrentEstimator):
         return VerticalRescaling(rbf, gate, active=list(range(np_design.shape[1])))
 
 
-ESTIMATORS = {"PP": PPCurrentEstimator, "SP": SPCurrentEstimator, "FC": FCCurrentEstimator}
-SAVE_FORMAT = 2                 # 2: FC's gated linear features
+class FCGCurrentEstimator(FCCurrentEstimator):
+    """FCG, ours: FC whose linear kernel also holds, gated by a_j, the static load's
+    regressor row Φ^d_j(q, 0, 0) and the control features e_q,j, ė_q,j, i_c,j
+    (`GATED_CONTROL`).
+
+    A stuck joint's current is what its controller commands (stiction holds any torque
+    below break-away): i_c,j less the load PP adds, which these features represent exactly
+    where FC's RBF on 6n inputs has to learn it. On the collision bench FCG reaches the
+    current noise at rest on every joint where FC does on joints 1, 5 and 6 only, but its
+    linear terms extrapolate where the control errors leave their training range: in the
+    UR10 demo's loop (a reference filter, then the kinematic controller) it raised 40–62
+    false alarms where FC raises 1, so FC stays the monitor's model.
+    """
+
+    name = "FCG"
+
+    def linear_features(self, signals, phi):
+        """PP's features, then a_j Φ^d_j(q, 0, 0) (the static load's row) and a_j [e_q,j,
+        ė_q,j, i_c,j]: (N, 2P + 6) a joint."""
+        gate = quasi_static(signals.qd, self.sigma_v)                           # (N, n)
+        load = self.static_rows(signals.q, gate.any(axis=1))
+        return [np.hstack([features, gate[:, j, None] * load[:, j], gate[:, j, None] * np.stack(
+                    [getattr(signals, name)[:, j] for name in GATED_CONTROL], axis=1)])
+                for j, features in enumerate(super().linear_features(signals, phi))]
+
+    def static_rows(self, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """Φ^d(q, 0, 0) (N, n, P) at the samples `rows` (N,) bool selects, 0 at the others and
+        where it is round-off (below LOAD_RESOLUTION): an entry that a joint never carries
+        (the base's vertical axis) is then exactly 0, not a feature of power ~1e-30 whose
+        initial prior variance (1 / power) would amplify it."""
+        load = np.zeros((q.shape[0], self.num_joints, self.regressor.num_parameters))
+        if rows.any():
+            still = np.zeros((int(rows.sum()), self.num_joints))
+            load[rows] = self.regressor(q[rows], still, still)
+        return np.where(np.abs(load) < LOAD_RESOLUTION, 0.0, load)
+
+
+ESTIMATORS = {"PP": PPCurrentEstimator, "SP": SPCurrentEstimator, "FC": FCCurrentEstimator,
+              "FCG": FCGCurrentEstimator}
+SAVE_FORMAT = 1
 
 
 def load_current_estimator(directory, regressor: RigidBodyRegressor) -> CurrentEstimator:

@@ -8,7 +8,7 @@ prior variances, α_j = (K_j + σ_n² I)⁻¹ y_j, and s_j, o_j the target scale
 where R_j are the samples the non-parametric part sees (all for SP, the quasi-static
 ones for FC, none for PP) and x̃ its input. φ_j(x)ᵀ ŵ_j is one Drake inverse dynamics
 at the parameters ŵ_j (`ParametricTorque`), so a sample costs n + 1 of them plus
-O(|R_j|) — not the regressor's 10 a body. FC's gated static load a_j Φ^d_j(q, 0, 0) ŵ'_j
+O(|R_j|) — not the regressor's 10 a body. FCG's gated static load a_j Φ^d_j(q, 0, 0) ŵ'_j
 is one more such evaluation, at a sample where some joint is still.
 
 The latent variance (PP and FC), with C = (K_j + σ_n² I)⁻¹, k_R = k_RBF(X̃_R, x̃) and
@@ -32,7 +32,7 @@ import numpy as np
 import torch
 
 from robogp.models.collision.estimators import (FRICTION_FEATURES, GATED_CONTROL, CurrentEstimator,
-                                                FCCurrentEstimator)
+                                                FCGCurrentEstimator)
 from robogp.models.collision.parametric import ParametricTorque
 from robogp.models.collision.signals import MonitorSignals, drive_friction_features
 from robogp.models.kernels import RBF, Linear, Sum, VerticalRescaling
@@ -152,7 +152,7 @@ class StepPredictor:
         self._joints = [_JointPosterior(gp, with_variance) for gp in estimator.gps_]
         P, F = estimator.regressor.num_parameters, FRICTION_FEATURES
         weights = np.stack([j.weights for j in self._joints])                   # (n, P + 3 [+ P + 3])
-        self._gated = isinstance(estimator, FCCurrentEstimator)
+        self._gated = isinstance(estimator, FCGCurrentEstimator)
         self._torque = ParametricTorque(estimator.regressor, weights[:, :P])
         self._scale, self._offset = estimator.scale_, estimator.offset_
         self._friction = weights[:, P:P + F]                                     # (n, 3)
