@@ -9,6 +9,7 @@ from robogp.models.collision import (ESTIMATORS, CurrentMonitor, MomentumObserve
                                      ParametricTorque, QuasiStaticGate, StepPredictor, Thresholds,
                                      collision_flags, detection_summary, fixed_thresholds,
                                      split_rmse, variance_thresholds)
+from robogp.models.collision.estimators import GATED_CONTROL
 from robogp.models.collision.signals import VELOCITY_RESOLUTION, drive_friction_features
 from robogp.models.drives import UR10_DRIVE
 from robogp.models.dynamics import RigidBodyRegressor
@@ -142,9 +143,9 @@ def test_fcg_linear_features_are_pps_then_the_gated_static_load_row_and_control_
         fc = models["FCG"].linear_features(signals, phi)[j]
         still = np.abs(signals.qd[:, j]) < SIGMA_V
         assert 0 < still.sum() < signals.num_samples
-        control = np.stack([signals.position_error[:, j], signals.velocity_error[:, j],
-                            signals.commanded_current[:, j]], axis=1)
-        assert fc.shape == (signals.num_samples, 2 * P + 6) and pp.shape == (signals.num_samples, P + 3)
+        control = np.stack([getattr(signals, name)[:, j] for name in GATED_CONTROL], axis=1)
+        assert fc.shape == (signals.num_samples, 2 * P + 3 + len(GATED_CONTROL))
+        assert pp.shape == (signals.num_samples, P + 3)
         assert np.array_equal(fc[:, :P], pp[:, :P])                  # the deadbands of sign(q̇) differ
         assert np.allclose(fc[still, P + 3:2 * P + 3], load[still, j], rtol=1e-12, atol=1e-12)
         assert np.array_equal(fc[still, 2 * P + 3:], control[still])

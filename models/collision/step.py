@@ -34,7 +34,7 @@ import torch
 from robogp.models.collision.estimators import (FRICTION_FEATURES, GATED_CONTROL, CurrentEstimator,
                                                 FCGCurrentEstimator)
 from robogp.models.collision.parametric import ParametricTorque
-from robogp.models.collision.signals import MonitorSignals, drive_friction_features
+from robogp.models.collision.signals import SIGNAL_NAMES, MonitorSignals, drive_friction_features
 from robogp.models.kernels import RBF, Linear, Sum, VerticalRescaling
 
 
@@ -159,7 +159,8 @@ class StepPredictor:
         if self._gated:
             self._sigma_v = estimator.sigma_v
             self._load = ParametricTorque(estimator.regressor, weights[:, P + F:2 * P + F])
-            self._control = weights[:, 2 * P + F:]                               # (n, 3)
+            self._control = weights[:, 2 * P + F:]                               # (n, c)
+            self._control_blocks = [SIGNAL_NAMES.index(name) for name in GATED_CONTROL]
         self._rbf = _RBFStack(self._joints)
         self._np_width = estimator.np_blocks * self.num_joints
         self._deadband = estimator.sign_deadband
@@ -178,7 +179,7 @@ class StepPredictor:
         mean = np.diagonal(self._torque(q, qd, qdd)).copy()                      # φ_jᵀ ŵ_j
         mean += (drive_friction_features(qd, qdd, self._deadband) * self._friction).sum(axis=1)
         if self._gated and (still := np.abs(qd) < self._sigma_v).any():
-            control = x[3 * n:].reshape(len(GATED_CONTROL), n).T                  # (n, 3)
+            control = x.reshape(len(SIGNAL_NAMES), n)[self._control_blocks].T       # (n, c)
             gated = np.diagonal(self._load.static_load(q)) + (control * self._control).sum(axis=1)
             mean += np.where(still, gated, 0.0)              # a_j (Φ^d_j(q, 0, 0) ŵ'_j + controlᵀ ŵ''_j)
         self._rbf.add_to(mean, x[:self._np_width])
