@@ -220,10 +220,12 @@ class FCGCurrentEstimator(FCCurrentEstimator):
     A stuck joint's current is what its controller commands (stiction holds any torque
     below break-away): i_c,j less the load PP adds, which these features represent exactly
     where FC's RBF on 6n inputs has to learn it. On the collision bench FCG reaches the
-    current noise at rest on every joint where FC does on joints 1, 5 and 6 only, but its
-    linear terms extrapolate where the control errors leave their training range: in the
-    UR10 demo's loop (a reference filter, then the kinematic controller) it raised 40–62
-    false alarms where FC raises 1, so FC stays the monitor's model.
+    current noise at rest on every joint; FC reaches it on joints 1, 5 and 6 only. But in
+    the UR10 demo's loop (a reference filter, then the kinematic controller) FCG raised
+    40–62 false alarms where FC raises 1, with i_c,j alone as its control feature too:
+    unlike the RBF, which falls back to the prior away from its data, linear terms
+    extrapolate, and why the demo's rests leave FCG's data was not found. So FC stays the
+    monitor's model.
     """
 
     name = "FCG"
