@@ -9,8 +9,8 @@ by the drive and kinetic-friction features (`drive_friction_features`), w̄ = 0,
 - SP: an RBF on x = [q, q̇, q̈] (3.7 with that PP);
 - FC: a_j(x) k_RBF(x̄, x̄') a_j(x') on the augmented input x̄ (4.8), a_j = 1 when
   |q̇_j| < σ_v (4.10), so the non-parametric part acts only in quasi-static samples;
-- FCG (ours): FC with φ_j extended by a_j Φ^d_j(q, 0, 0) and a_j [e_q,j, ė_q,j, i_c,j]
-  (`FCGCurrentEstimator`).
+- FCG (ours): FC with φ_j = [(1 − a_j) Φ^d_j, q̈_j, sign q̇_j, q̇_j, a_j e_q,j, a_j ė_q,j,
+  a_j i_c,j] (`FCGCurrentEstimator`).
 
 Each joint's current is divided by its RMS value, not centred: the priors have zero
 mean, and Φ^d has no constant column to absorb a subtracted mean (on the UR10's
@@ -41,7 +41,6 @@ from robogp.models.kernels import RBF, Kernel, Linear, VerticalRescaling
 
 FRICTION_FEATURES = 3
 GATED_CONTROL = ("position_error", "velocity_error", "commanded_current")
-LOAD_RESOLUTION = 1e-9          # of a regressor entry at rest [N·m per unit parameter]
 
 
 class CurrentEstimator:
@@ -213,42 +212,31 @@ class FCCurrentEstimator(CurrentEstimator):
 
 
 class FCGCurrentEstimator(FCCurrentEstimator):
-    """FCG, ours: FC whose linear kernel also holds, gated by a_j, the static load's
-    regressor row Φ^d_j(q, 0, 0) and the control features e_q,j, ė_q,j, i_c,j
-    (`GATED_CONTROL`).
+    """FCG, ours: FC whose rigid-body features Φ^d_j act only where the gate is shut, and
+    whose linear kernel holds, where it is open (a_j = 1), the control features e_q,j,
+    ė_q,j, i_c,j (`GATED_CONTROL`).
 
     A stuck joint's current is what its controller commands (stiction holds any torque
-    below break-away): i_c,j less the load PP adds, which these features represent exactly
-    where FC's RBF on 6n inputs has to learn it. On the collision bench FCG reaches the
-    current noise at rest on every joint; FC reaches it on joints 1, 5 and 6 only. But in
-    the UR10 demo's loop (a reference filter, then the kinematic controller) FCG raised
-    40–62 false alarms where FC raises 1, with i_c,j alone as its control feature too:
-    unlike the RBF, which falls back to the prior away from its data, linear terms
-    extrapolate, and why the demo's rests leave FCG's data was not found. So FC stays the
-    monitor's model.
+    below break-away), so where joint j is still its current is learned from i_c,j, e_q,j
+    and ė_q,j (and FC's gated RBF), not as PP's rigid-body load plus a correction that
+    FC's RBF on 6n inputs has to learn (on the collision bench it does for joints 1, 5
+    and 6 only). An external torque below break-away moves nothing, so no current model
+    sees it; one above it moves the joint, which shuts the gate. Trained on the quick UR10
+    demo's data, FCG raised 6 false alarms in the demo's loop where FC raises 1, so FC
+    stays the monitor's model. (A first FCG kept Φ^d_j at rest and learned a gated static
+    load to cancel it: it raised 40–62 there.)
     """
 
     name = "FCG"
 
     def linear_features(self, signals, phi):
-        """PP's features, then a_j Φ^d_j(q, 0, 0) (the static load's row) and a_j [e_q,j,
-        ė_q,j, i_c,j]: (N, 2P + 6) a joint."""
-        gate = quasi_static(signals.qd, self.sigma_v)                           # (N, n)
-        load = self.static_rows(signals.q, gate.any(axis=1))
-        return [np.hstack([features, gate[:, j, None] * load[:, j], gate[:, j, None] * np.stack(
-                    [getattr(signals, name)[:, j] for name in GATED_CONTROL], axis=1)])
+        """[(1 − a_j) Φ^d_j, q̈_j, sign q̇_j, q̇_j, a_j e_q,j, a_j ė_q,j, a_j i_c,j]: (N, P + 6)
+        a joint."""
+        gate = quasi_static(signals.qd, self.sigma_v)[:, :, None]               # (N, n, 1)
+        P = phi.shape[2]
+        return [np.hstack([np.where(gate[:, j], 0.0, features[:, :P]), features[:, P:], gate[:, j] *
+                           np.stack([getattr(signals, name)[:, j] for name in GATED_CONTROL], axis=1)])
                 for j, features in enumerate(super().linear_features(signals, phi))]
-
-    def static_rows(self, q: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        """Φ^d(q, 0, 0) (N, n, P) at the samples `rows` (N,) bool selects, 0 at the others and
-        where it is round-off (below LOAD_RESOLUTION): an entry that a joint never carries
-        (the base's vertical axis) is then exactly 0, not a feature of power ~1e-30 whose
-        initial prior variance (1 / power) would amplify it."""
-        load = np.zeros((q.shape[0], self.num_joints, self.regressor.num_parameters))
-        if rows.any():
-            still = np.zeros((int(rows.sum()), self.num_joints))
-            load[rows] = self.regressor(q[rows], still, still)
-        return np.where(np.abs(load) < LOAD_RESOLUTION, 0.0, load)
 
 
 ESTIMATORS = {"PP": PPCurrentEstimator, "SP": SPCurrentEstimator, "FC": FCCurrentEstimator,

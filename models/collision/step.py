@@ -8,8 +8,8 @@ prior variances, α_j = (K_j + σ_n² I)⁻¹ y_j, and s_j, o_j the target scale
 where R_j are the samples the non-parametric part sees (all for SP, the quasi-static
 ones for FC, none for PP) and x̃ its input. φ_j(x)ᵀ ŵ_j is one Drake inverse dynamics
 at the parameters ŵ_j (`ParametricTorque`), so a sample costs n + 1 of them plus
-O(|R_j|) — not the regressor's 10 a body. FCG's gated static load a_j Φ^d_j(q, 0, 0) ŵ'_j
-is one more such evaluation, at a sample where some joint is still.
+O(|R_j|) — not the regressor's 10 a body. FCG replaces φ_jᵀ ŵ_j where joint j is still by
+its control features' a_j controlᵀ ŵ'_j, and skips the inverse dynamics when all are.
 
 The latent variance (PP and FC), with C = (K_j + σ_n² I)⁻¹, k_R = k_RBF(X̃_R, x̃) and
 a = a_j(x) ∈ {0, 1}:
@@ -158,8 +158,7 @@ class StepPredictor:
         self._friction = weights[:, P:P + F]                                     # (n, 3)
         if self._gated:
             self._sigma_v = estimator.sigma_v
-            self._load = ParametricTorque(estimator.regressor, weights[:, P + F:2 * P + F])
-            self._control = weights[:, 2 * P + F:]                               # (n, c)
+            self._control = weights[:, P + F:]                                   # (n, c)
             self._control_blocks = [SIGNAL_NAMES.index(name) for name in GATED_CONTROL]
         self._rbf = _RBFStack(self._joints)
         self._np_width = estimator.np_blocks * self.num_joints
@@ -176,12 +175,13 @@ class StepPredictor:
         (`ParametricTorque`) and one matrix-vector product a joint whose gate is open."""
         n = self.num_joints
         q, qd, qdd = x[:n], x[n:2 * n], x[2 * n:3 * n]
-        mean = np.diagonal(self._torque(q, qd, qdd)).copy()                      # φ_jᵀ ŵ_j
-        mean += (drive_friction_features(qd, qdd, self._deadband) * self._friction).sum(axis=1)
-        if self._gated and (still := np.abs(qd) < self._sigma_v).any():
+        still = np.abs(qd) < self._sigma_v if self._gated else np.zeros(n, dtype=bool)
+        mean = (drive_friction_features(qd, qdd, self._deadband) * self._friction).sum(axis=1)
+        if not still.all():                                  # φ_jᵀ ŵ_j (FCG: where j moves)
+            mean[~still] += np.diagonal(self._torque(q, qd, qdd))[~still]
+        if still.any():                                      # FCG: a_j controlᵀ ŵ'_j where j is still
             control = x.reshape(len(SIGNAL_NAMES), n)[self._control_blocks].T       # (n, c)
-            gated = np.diagonal(self._load.static_load(q)) + (control * self._control).sum(axis=1)
-            mean += np.where(still, gated, 0.0)              # a_j (Φ^d_j(q, 0, 0) ŵ'_j + controlᵀ ŵ''_j)
+            mean[still] += (control * self._control).sum(axis=1)[still]
         self._rbf.add_to(mean, x[:self._np_width])
         return mean * self._scale + self._offset
 
