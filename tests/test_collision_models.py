@@ -74,9 +74,6 @@ def test_parametric_torque_equals_the_regressor_times_each_parameter_row(regress
     reference = regressor(q[None], qd[None], qdd[None])[0] @ parameters.T
     assert np.allclose(torque(q, qd, qdd), reference.T, atol=1e-9)
     assert np.abs(reference).max() > 10.0
-    still = np.zeros(6)
-    load = regressor(q[None], still[None], still[None])[0] @ parameters.T
-    assert np.allclose(torque.static_load(q), load.T, atol=1e-9) and np.abs(load).max() > 10.0
 
 
 def test_friction_features_and_gate_by_hand():

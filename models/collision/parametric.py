@@ -59,23 +59,14 @@ class ParametricTorque:
 
     def __call__(self, q, qd, qdd) -> np.ndarray:
         """τ of every parameter row at one sample q, q̇, q̈ (n,): (K, n)."""
-        self._set_state(q, qd)
-        self._qdd[self._index] = qdd
-        tau = (self._plant.CalcInverseDynamics(self._context, self._qdd, self._forces)
-               - self._plant.CalcGravityGeneralizedForces(self._context))[self._index]
-        return tau[:-1] - tau[-1] if self._offset else tau
-
-    def static_load(self, q) -> np.ndarray:
-        """τ of every parameter row held still at q (n,), Φ^d(q, 0, 0) π_k: (K, n); the
-        gravity evaluation alone."""
-        self._set_state(q, 0.0)
-        tau = -self._plant.CalcGravityGeneralizedForces(self._context)[self._index]
-        return tau[:-1] - tau[-1] if self._offset else tau
-
-    def _set_state(self, q, qd) -> None:
-        self._state[self._index] = q
-        self._state[self._num_positions + self._index] = qd
+        index = self._index
+        self._state[index] = q
+        self._state[self._num_positions + index] = qd
+        self._qdd[index] = qdd
         self._plant.SetPositionsAndVelocities(self._context, self._state)
+        tau = (self._plant.CalcInverseDynamics(self._context, self._qdd, self._forces)
+               - self._plant.CalcGravityGeneralizedForces(self._context))[index]
+        return tau[:-1] - tau[-1] if self._offset else tau
 
 
 def _point_mass(extra: np.ndarray) -> np.ndarray:
