@@ -151,7 +151,7 @@ class StepPredictor:
         self.with_variance = with_variance
         self._joints = [_JointPosterior(gp, with_variance) for gp in estimator.gps_]
         P, F = estimator.regressor.num_parameters, FRICTION_FEATURES
-        weights = np.stack([j.weights for j in self._joints])                   # (n, P + 3 [+ P + 3])
+        weights = np.stack([j.weights for j in self._joints])                   # (n, P + 3 [+ c])
         self._gated = isinstance(estimator, FCGCurrentEstimator)
         self._torque = ParametricTorque(estimator.regressor, weights[:, :P])
         self._scale, self._offset = estimator.scale_, estimator.offset_
@@ -175,13 +175,16 @@ class StepPredictor:
         (`ParametricTorque`) and one matrix-vector product a joint whose gate is open."""
         n = self.num_joints
         q, qd, qdd = x[:n], x[n:2 * n], x[2 * n:3 * n]
-        still = np.abs(qd) < self._sigma_v if self._gated else np.zeros(n, dtype=bool)
         mean = (drive_friction_features(qd, qdd, self._deadband) * self._friction).sum(axis=1)
-        if not still.all():                                  # φ_jᵀ ŵ_j (FCG: where j moves)
-            mean[~still] += np.diagonal(self._torque(q, qd, qdd))[~still]
-        if still.any():                                      # FCG: a_j controlᵀ ŵ'_j where j is still
-            control = x.reshape(len(SIGNAL_NAMES), n)[self._control_blocks].T       # (n, c)
-            mean[still] += (control * self._control).sum(axis=1)[still]
+        if not self._gated:
+            mean += np.diagonal(self._torque(q, qd, qdd))                        # φ_jᵀ ŵ_j
+        else:
+            still = np.abs(qd) < self._sigma_v
+            if not still.all():                              # φ_jᵀ ŵ_j where joint j moves
+                mean[~still] += np.diagonal(self._torque(q, qd, qdd))[~still]
+            if still.any():                                  # a_j controlᵀ ŵ'_j where it is still
+                control = x.reshape(len(SIGNAL_NAMES), n)[self._control_blocks].T   # (n, c)
+                mean[still] += (control * self._control).sum(axis=1)[still]
         self._rbf.add_to(mean, x[:self._np_width])
         return mean * self._scale + self._offset
 
