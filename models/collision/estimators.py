@@ -212,29 +212,31 @@ class FCCurrentEstimator(CurrentEstimator):
 
 
 class FCGCurrentEstimator(FCCurrentEstimator):
-    """FCG, ours: FC whose rigid-body features Φ^d_j act only where the gate is shut, and
-    whose linear kernel holds, where it is open (a_j = 1), the control features e_q,j,
-    ė_q,j, i_c,j (`GATED_CONTROL`).
+    """FCG, ours: FC whose parametric features φ_j (rigid body, rotor inertia, kinetic
+    friction) act only where the gate is shut, and whose linear kernel holds, where it is
+    open (a_j = 1), the control features e_q,j, ė_q,j, i_c,j (`GATED_CONTROL`).
 
     A stuck joint's current is what its controller commands (stiction holds any torque
     below break-away), so where joint j is still its current is learned from i_c,j, e_q,j
     and ė_q,j (and FC's gated RBF), not as PP's rigid-body load plus a correction that
     FC's RBF on 6n inputs has to learn (on the collision bench it does for joints 1, 5
-    and 6 only). An external torque below break-away moves nothing, so no current model
-    sees it; one above it moves the joint, which shuts the gate. Trained on the quick UR10
-    demo's data, FCG raised 6 false alarms in the demo's loop where FC raises 1, so FC
-    stays the monitor's model. (A first FCG kept Φ^d_j at rest and learned a gated static
-    load to cancel it: it raised 40–62 there.)
+    and 6 only). The rotor-inertia feature q̈_j is gated too: a joint that sticks shows a
+    q̈ spike that its current does not (one false positive on joint 6 of the bench).
+    An external torque below break-away moves nothing, so no current model sees it; one
+    above it moves the joint, which shuts the gate. The price: once a pushed joint stops
+    again, its current is again what the controller commands, so FCG sees a push's
+    onset and release but not its hold (in the simulated drive i = i_c). In the quick UR10
+    demo FCG's flag dropped 0.2 s into an 0.8 s push, which FC flags throughout, and it
+    raised 4 false alarms where FC raises 1: FC stays the monitor's model.
     """
 
     name = "FCG"
 
     def linear_features(self, signals, phi):
-        """[(1 − a_j) Φ^d_j, q̈_j, sign q̇_j, q̇_j, a_j e_q,j, a_j ė_q,j, a_j i_c,j]: (N, P + 6)
+        """[(1 − a_j) [Φ^d_j, q̈_j, sign q̇_j, q̇_j], a_j [e_q,j, ė_q,j, i_c,j]]: (N, P + 6)
         a joint."""
         gate = quasi_static(signals.qd, self.sigma_v)[:, :, None]               # (N, n, 1)
-        P = phi.shape[2]
-        return [np.hstack([np.where(gate[:, j], 0.0, features[:, :P]), features[:, P:], gate[:, j] *
+        return [np.hstack([np.where(gate[:, j], 0.0, features), gate[:, j] *
                            np.stack([getattr(signals, name)[:, j] for name in GATED_CONTROL], axis=1)])
                 for j, features in enumerate(super().linear_features(signals, phi))]
 

@@ -184,7 +184,7 @@ class StepPredictor:
                 mean[~still] += np.diagonal(self._torque(q, qd, qdd))[~still]
             if still.any():                                  # a_j controlᵀ ŵ'_j where it is still
                 control = x.reshape(len(SIGNAL_NAMES), n)[self._control_blocks].T   # (n, c)
-                mean[still] += (control * self._control).sum(axis=1)[still]
+                mean[still] = (control * self._control).sum(axis=1)[still]
         self._rbf.add_to(mean, x[:self._np_width])
         return mean * self._scale + self._offset
 
