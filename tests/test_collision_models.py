@@ -218,6 +218,7 @@ def test_detection_summary_counts_hits_delays_and_false_positives():
     summary = detection_summary(time, flag, [(2.0, 3.0), (5.0, 5.6), (17.0, 17.5)], settle=1.0)
     assert summary["detected"] == [True, False, False]
     assert np.isclose(summary["delay_s"][0], 0.104, atol=0.009) and np.isnan(summary["delay_s"][1])
+    assert np.isclose(summary["held_fraction"][0], 0.4, atol=0.02) and summary["held_fraction"][1] == 0.0
     assert summary["false_positives"] == 2
     assert np.isclose(summary["collision_free_s"], 20.0 - 2.0 - 1.6 - 1.5, atol=0.05)
 

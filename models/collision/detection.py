@@ -90,7 +90,9 @@ def detection_summary(time, collision, windows, settle: float) -> dict:
     """Detections, delays and false positives of a collision flag (N,) at `time` (N,) [s].
 
     windows: (start, end) [s] of each push. A push is detected when the flag rises inside
-    its window; its delay is the first flagged time minus its start. Samples within
+    its window; its delay is the first flagged time minus its start, its held fraction
+    the share of its window's samples that are flagged (1: the flag holds while the push
+    lasts). Samples within
     `settle` [s] after a push ends (the controller recovering) count neither way; every
     other flagged stretch is one false positive, over `collision_free_s` of samples.
     """
@@ -99,18 +101,20 @@ def detection_summary(time, collision, windows, settle: float) -> dict:
     if collision.shape != time.shape:
         raise ValueError(f"collision: expected shape {time.shape} like time, got {collision.shape}")
     excluded = np.zeros(time.shape, dtype=bool)
-    detected, delays = [], []
+    detected, delays, held = [], [], []
     for start, end in windows:
         inside = (time >= start) & (time <= end)
         hits = np.flatnonzero(inside & collision)
         detected.append(bool(hits.size))
         delays.append(float(time[hits[0]] - start) if hits.size else float("nan"))
+        held.append(hits.size / max(int(inside.sum()), 1))
         excluded |= (time >= start) & (time <= end + settle)
     free = ~excluded
     period = float(np.median(np.diff(time))) if time.size > 1 else 0.0
     false = collision & free
     rises = np.flatnonzero(false & ~np.concatenate([[False], false[:-1]]))
-    return {"detected": detected, "delay_s": delays, "false_positives": int(rises.size),
+    return {"detected": detected, "delay_s": delays, "held_fraction": held,
+            "false_positives": int(rises.size),
             "false_positive_times": time[rises].tolist(), "collision_free_s": float(free.sum() * period)}
 
 
