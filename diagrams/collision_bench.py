@@ -14,7 +14,8 @@ Estimates are the posterior means in weight-space form (`StepPredictor`: ŵ_j an
 sums, what the block runs); the kernel form K(x, X) α can lose 1e-2 A to cancellation
 when some linear prior variances are large. The FC CollisionMonitor block runs on the
 recorded scenario signals (`replay_dataset`) and must agree with them; monitor cost by
-timing its model on one thread, with FC's posterior on `timing_posterior_samples`.
+timing FC's and FCG's steps on one thread, each with its posterior on
+`timing_posterior_samples`.
 The simulated datasets are written to ``OUT/collision_data/`` (npz).
 """
 
@@ -50,15 +51,15 @@ SIGNALS = ("time", "q", "qd", "qdd", "tau", "motor_current", "commanded_current"
 
 
 PROTOCOL_NOTE = (
-    "Sized for a shared 2-core machine (the full run must finish in about 20 min): "
-    "training by 22 reaching points (about 20000 samples; the thesis 200 points, 80000 "
+    "Sized for a shared 2-core machine (the full run takes about 15 min): training by 22 "
+    "reaching points with rests (about 33000 samples; the thesis 200 points, 80000 "
     "samples), GP posteriors on 2000 samples (thesis 5000), hyperparameters on 300 of "
-    "them; test 8 points plus the circle (about 16000 samples; thesis 50 points plus the "
-    "circle, 22000). Every simulation first holds its start for 3 s, not logged (the "
-    "controller starts from zero current). The monitor's cost is timed with FC's "
-    "posterior on 5000 training samples (its trained hyperparameters), as in the thesis. "
-    "Speeds are thread CPU time (wall time, which counts the other jobs on the machine, "
-    "is reported beside).")
+    "them; test 50 points plus the circle, as in the thesis (about 71000 samples with "
+    "our rests; the thesis' 22000). Every simulation first holds its start for 3 s, not "
+    "logged (the controller starts from zero current). The monitor's cost is timed with "
+    "the posterior on 5000 training samples (the trained hyperparameters), as in the "
+    "thesis. Speeds are thread CPU time (wall time, which counts the other jobs on the "
+    "machine, is reported beside).")
 
 
 @dataclass(frozen=True)
@@ -66,7 +67,7 @@ class CollisionBenchConfig:
     """Sizes in samples or points, times in s, forces in N, currents in A (PROTOCOL_NOTE)."""
 
     train_points: int = 22
-    test_points: int = 8
+    test_points: int = 50
     rest_range: tuple[float, float] = (0.3, 2.0)
     max_joint_speed: float = 1.5                    # rad/s
     posterior_samples: int = 2000
@@ -277,10 +278,11 @@ def evaluate(cfg: CollisionBenchConfig, data: dict, out: Path, clock: dict) -> B
                 {"SP": bounds["SP"][0], "FC": bounds["FC"][0], "FC_variance": bounds["FC_variance"][:, 0]},
                 windows, out / "collision_joint1_fig4_3.png"))
     figures.insert(0, plot_rmse_bars(rmse, out / "collision_rmse_fig4_2.png"))
-    timing_model = conditioned(models["FC"], MonitorSignals.from_dataset(train), train.motor_current,
-                               even_subset(train.num_samples, cfg.timing_posterior_samples))
-    speed = monitor_speed(timing_model, thresholds["FC"], variance_rule, data["scenarios"]["joint1"][0],
-                          cfg.timing_samples)
+    timing_rows = even_subset(train.num_samples, cfg.timing_posterior_samples)
+    speed = {name: monitor_speed(conditioned(models[name], MonitorSignals.from_dataset(train),
+                                             train.motor_current, timing_rows),
+                                 thresholds[name], rule, data["scenarios"]["joint1"][0], cfg.timing_samples)
+             for name, rule in (("FC", variance_rule), ("FCG", None))}
     metrics = {"protocol_note": PROTOCOL_NOTE, "sigma_v": sigma_v, "sigma_v_cv_mse": {str(k): v for k, v in cv_scores.items()},
                "rmse": rmse, "sigma_cd": {name: t.values.tolist() for name, t in thresholds.items()},
                "variance_kappa": variance_rule.values.tolist(), "noise_std": {
@@ -305,13 +307,14 @@ def conditioned(model: CurrentEstimator, signals: MonitorSignals, current, rows)
 
 
 def monitor_speed(model, fixed, variance_rule, scene: Dataset, count: int) -> dict:
-    """Median µs of one monitor step (fixed and variance thresholds) on scenario samples:
-    the thread's CPU time (the machine is shared, so wall time also counts other jobs)
-    and the wall time."""
+    """Median µs of one monitor step (fixed and, unless `variance_rule` is None, variance
+    thresholds) on scenario samples: the thread's CPU time (the machine is shared, so
+    wall time also counts other jobs) and the wall time."""
     signals = MonitorSignals.from_dataset(scene)
     rows = even_subset(scene.num_samples, count)
     timings = {}
-    for mode, rule, with_variance in (("fixed", fixed, False), ("variance", variance_rule, True)):
+    modes = [("fixed", fixed, False)] + ([] if variance_rule is None else [("variance", variance_rule, True)])
+    for mode, rule, with_variance in modes:
         monitor = CurrentMonitor(StepPredictor(model, with_variance=with_variance), rule)
         samples = rows if mode == "fixed" else rows[: max(1, count // 10)]
         cpu, wall = [], []
@@ -354,6 +357,8 @@ def headline(metrics: dict) -> dict:
         "false_positives_PP": count("PP", "false_positives"),
         "false_positives_MO": count("MO", "false_positives"),
         "false_positives_FC_variance": count("FC_variance", "false_positives"),
+        **{f"push_held_fraction_median_{name}": float(np.median(
+            [x for d in detection.values() for x in d[name]["held_fraction"]])) for name in ("FC", "FCG")},
         "collision_free_s": float(sum(d["FC"]["collision_free_s"] for d in detection.values())),
         "sigma_cd_FC_max": float(max(sigma["FC"])),
         "sigma_cd_SP_max": float(max(sigma["SP"])),
@@ -362,17 +367,20 @@ def headline(metrics: dict) -> dict:
         "sigma_cd_FC_over_SP_max": float(np.max(np.asarray(sigma["FC"]) / np.asarray(sigma["SP"]))),
         **{f"sigma_cd_{name}_j{j + 1}": float(v) for name in ("FC", "SP") for j, v in enumerate(sigma[name])},
         "delay_ms_median_FC": 1e3 * float(np.median(delays)) if delays else float("nan"),
-        "monitor_us_median": metrics["speed"]["fixed_us_median"],
-        "monitor_variance_us_median": metrics["speed"]["variance_us_median"],
+        "monitor_us_median": metrics["speed"]["FC"]["fixed_us_median"],
+        "monitor_variance_us_median": metrics["speed"]["FC"]["variance_us_median"],
         "scenario_realtime_factor": float(min(d["realtime_factor"] for d in detection.values())),
         "scenario_realtime_factor_wall": float(min(d["realtime_factor_wall"] for d in detection.values())),
-        "monitor_wall_us_median": metrics["speed"]["fixed_wall_us_median"],
+        "monitor_wall_us_median": metrics["speed"]["FC"]["fixed_wall_us_median"],
         "sigma_v": metrics["sigma_v"],
     }
     fcg_qs = np.asarray(rmse["FCG"]["quasi_static"])
     head.update({"fcg_qs_rmse_best_joints": int(((fcg_qs < pp_qs) & (fcg_qs < sp_qs)).sum()),
                  "pushes_detected_FCG": count("FCG", "detected"),
                  "false_positives_FCG": count("FCG", "false_positives"),
+                 "delay_ms_median_FCG": 1e3 * float(np.nanmedian(
+                     [x for d in detection.values() for x in d["FCG"]["delay_s"]])),
+                 "monitor_us_median_FCG": metrics["speed"]["FCG"]["fixed_us_median"],
                  "sigma_cd_FCG_over_SP_max": float(np.max(np.asarray(sigma["FCG"]) / np.asarray(sigma["SP"]))),
                  **{f"sigma_cd_FCG_j{j + 1}": float(v) for j, v in enumerate(sigma["FCG"])}})
     for name in ("PP", "SP", "FC", "FCG"):
