@@ -12,9 +12,13 @@ each point) visits several IK branches, so that 160 points leave the test config
 far from every training one (median distance 1.5 in [cos q, sin q]) and every
 data-driven estimator extrapolates; nMSE of K_eq i for PP and SP (Φ^d with rotor inertia and
 kinetic friction, §3.4.2), GIP with its friction option and as in (3.11) ("GIP_plain"),
-RBF, NN (600 units). Loop: UR10 tracking RMSE of PD, GIP + PD, RBF + PD and the
-true-model InverseDynamicsController, without friction (the headline; the true model is
-then exact) and with it ("loop_friction": every controller on the same plant).
+RBF, NN (600 units). Loop: the GPs learn from PD on sinusoids as in the UR10 study
+(`loop_gp_samples` of `loop_train_samples`; on 1000 of 3000 samples, 24 s of motion,
+GIP + PD with friction lost the reference, 0.75 rad RMSE), then
+the UR10 tracking RMSE of PD, GIP + PD, RBF + PD and the true-model
+InverseDynamicsController, without friction ("loop"; the true model is then exact) and
+with it ("loop_friction": every controller on the same plant, the true model without
+its friction).
 Speed on one thread: GIP posterior mean for 6 joints, one NLML with its gradient.
 """
 
@@ -75,7 +79,8 @@ class InverseDynamicsBenchConfig:
     nn_hidden: int = 400
     nn_hidden_ur10: int = 600
     loop_seconds: float = 10.0
-    loop_train_samples: int = 3000
+    loop_train_samples: int = 40000                 # PD on sinusoids, as ur10_train_samples
+    loop_gp_samples: int = 4000                     # downsampled with a constant step
     timing_samples: int = 4000
     seed: int = 0
 
@@ -86,7 +91,7 @@ QUICK = InverseDynamicsBenchConfig(
     gp_max_iter=25,
     gp_train_samples=None, nn_epochs=20, nn_epochs_ur10=20, nn_hidden=100, nn_hidden_ur10=100,
     loop_seconds=2.0,
-    loop_train_samples=750, timing_samples=1000)
+    loop_train_samples=750, loop_gp_samples=750, timing_samples=1000)
 
 
 def _xyz(data: Dataset, rows=slice(None)):
@@ -199,8 +204,7 @@ def loop_run(seed: int, config: dict, friction: bool = False) -> dict:
     cfg = InverseDynamicsBenchConfig(**config)
     data = generate_dataset("ur10", cfg.loop_train_samples * UR10Config.log_period, 300 + seed,
                             config=UR10Config(ki=[0.0] * 6, friction=friction))
-    step = max(1, cfg.loop_train_samples // 1000)
-    rows = slice(0, None, step)
+    rows = slice(0, None, max(1, cfg.loop_train_samples // cfg.loop_gp_samples))
     gp = dict(max_iter=cfg.gp_max_iter, train_samples=cfg.gp_train_samples, seed=seed)
     models = {"gip": GIPInverseDynamics(["revolute"] * 6, friction=friction and cfg.gip_friction, **gp),
               "rbf": RBFInverseDynamics(6, **gp)}
@@ -324,6 +328,9 @@ def headline(metrics: dict, cfg: InverseDynamicsBenchConfig) -> dict:
     head["loop_realtime_factor"] = loop.get("gip_pd", {}).get("realtime_factor", nan)
     head["loop_pd_over_gip_pd"] = head["loop_rmse_pd"] / head["loop_rmse_gip_pd"]
     head["loop_gip_pd_over_true_id"] = head["loop_rmse_gip_pd"] / head["loop_rmse_true_id"]
+    head["loop_friction_pd_over_gip_pd"] = head["loop_friction_rmse_pd"] / head["loop_friction_rmse_gip_pd"]
+    head["loop_friction_gip_pd_over_true_id"] = (head["loop_friction_rmse_gip_pd"]
+                                                 / head["loop_friction_rmse_true_id"])
     efficiency = metrics.get("efficiency", {}).get("gmse", {})
     for name, values in efficiency.items():
         head[f"efficiency_{name.lower()}_gmse_n{metrics['efficiency']['sizes'][-1]}"] = values[-1]
