@@ -67,8 +67,9 @@ class FusedPosterior:
     ``ExactGP.posterior`` (zero prior mean) but several times cheaper per step.
 
     The P GPs are laid side by side (particle-major, (M, P, N)), so each product with the
-    training set is one matrix product with no broadcast copies, forward or backward; L⁻ᵀ
-    is block-diagonal (P·N, P·N), twice the flops of P products but one call.
+    training set is one matrix product with no broadcast copies, forward or backward; the
+    whitening by L⁻ᵀ is one batched product over the GPs (a block-diagonal (P·N, P·N)
+    product was one call too, but with twice the flops: 30 % slower here).
     """
 
     def __init__(self, gp: ExactGP):
@@ -86,7 +87,7 @@ class FusedPosterior:
             self.alpha = gp.alpha_                                              # (P, N)
             identity = torch.eye(x.shape[0], dtype=x.dtype, device=x.device)
             inverse_l = torch.linalg.solve_triangular(gp.L_, identity, upper=False)
-            self.inverse_cholesky_t = torch.block_diag(*inverse_l.transpose(-1, -2))  # (P·N, P·N)
+            self.inverse_cholesky_t = inverse_l.transpose(-1, -2).contiguous()  # (P, N, N)
             self.has_mpk = mpks[0] is not None
             if self.has_mpk:
                 weights = torch.stack([k.factor_weights for k in mpks])         # (P, R, 7)
@@ -109,8 +110,8 @@ class FusedPosterior:
             prior_factors = (squared_inputs @ self.mpk_weights_t).view(m, p, self.degree) + self.mpk_constants
             prior = prior + _product(prior_factors.unbind(2))                   # (M, P)
         mean = (cross * self.alpha).sum(-1)
-        whitened = (cross.reshape(m, p * n) @ self.inverse_cholesky_t)          # L⁻¹ kᵀ per GP
-        variance = prior - (whitened ** 2).view(m, p, n).sum(-1)                # k Γ⁻¹ kᵀ = ‖L⁻¹ kᵀ‖²
+        whitened = torch.matmul(cross.transpose(0, 1), self.inverse_cholesky_t)  # (P, M, N): L⁻¹ kᵀ per GP
+        variance = prior - (whitened ** 2).sum(-1).T                            # k Γ⁻¹ kᵀ = ‖L⁻¹ kᵀ‖²
         return mean, variance.clamp_min(0.0)
 
 
