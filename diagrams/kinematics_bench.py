@@ -6,10 +6,12 @@ the chain identified again through the ideal camera's noise model. UR10 (§2.6.2
 D_tr (2103 samples) and D_test (2121) through the same 25 random way-points in another
 order, marker poses measured by the rendered camera (`--quick`: the DH model plus the
 ideal camera's noise); the structure from growing prefixes of D_tr; the FK GP on 100
-random samples of D_tr tested on D_test against the true poses (Table 2.1), and again on
-the same samples measured by the ideal camera (DH model plus Gaussian noise); the
-controller (2.24) from all of D_tr to 5 random poses of D_test, reached poses measured
-by the camera, then again with those added to the data (Table 2.2). Camera: MarkerCamera
+random samples of D_tr tested against the true poses on the D_test samples where the
+camera sees the last marker (Table 2.1: the thesis' D_test is camera observations), and
+on all of D_test (`fk_rmse_all_test`), and again trained on the same samples measured by
+the ideal camera (DH model plus Gaussian noise); the controller (2.24) from all of D_tr
+to 5 random seen poses of D_test, reached poses measured by the camera, then again with
+those added to the data (Table 2.2). Camera: MarkerCamera
 speed and pose errors on random rendered views.
 """
 
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass, replace
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -152,7 +155,7 @@ def ur10_experiments(config: KinematicsBenchConfig, out, resume: bool = False, w
     """§2.6.2–2.6.4 on D_tr / D_test through the same way-points, measured by `config.camera`."""
     q, q_test = ur10_train_signals(config)
     camera = UR10Camera(config)
-    poses = render_train_set(config, out, resume, workers) if camera.rendered else camera.measure(q)
+    poses = render_set(config, "train", out, resume, workers) if camera.rendered else camera.measure(q)
     curve, samples_to_correct, identify_s, structure = [], -1, float("nan"), None
     for count in config.ur10_samples:
         start = time.perf_counter()
@@ -170,7 +173,8 @@ def ur10_experiments(config: KinematicsBenchConfig, out, resume: bool = False, w
     last = curve[-1]
     if last["samples"] == len(q):
         result["identify_s_all_samples"], result["all_samples_correct"] = last["identify_s"], last["correct"]
-    return {**result, **fk_and_control(config, structure, q, poses, q_test, camera)}
+    test_poses = render_set(config, "test", out, resume, workers) if camera.rendered else camera.measure(q_test)
+    return {**result, **fk_and_control(config, structure, q, poses, q_test, test_poses, camera)}
 
 
 def ur10_train_signals(config: KinematicsBenchConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -180,28 +184,39 @@ def ur10_train_signals(config: KinematicsBenchConfig) -> tuple[np.ndarray, np.nd
     return q, q_test
 
 
-def render_chunk(config: dict, start: int, stop: int, path: str) -> dict:
-    """Renders frames start:stop of D_tr, saves their marker poses (stop − start, 7, 4, 4) at `path`."""
+SPLITS = ("train", "test")         # D_tr, D_test
+
+
+def render_chunk(config: dict, start: int, stop: int, path: str, split: str = "train") -> dict:
+    """Renders frames start:stop of D_tr (or D_test), saves their marker poses
+    (stop − start, 7, 4, 4) at `path`."""
     torch.set_num_threads(1)
     config = KinematicsBenchConfig(**{**config, "ur10_samples": tuple(config["ur10_samples"])})
-    q, _ = ur10_train_signals(config)
+    q = ur10_train_signals(config)[SPLITS.index(split)]
     frames = RenderedUR10(config.camera_width, config.camera_height).marker_poses(q[start:stop])
     np.save(path, frames.poses)
     return {"frames": stop - start, "render_s": frames.render_s, "detect_s": frames.detect_s}
 
 
-def render_train_set(config: KinematicsBenchConfig, out, resume: bool, workers: int) -> np.ndarray:
-    """D_tr's marker poses through the rendered camera, in chunks of RENDER_CHUNK frames run
-    (and stored, for --resume) as Monte Carlo runs."""
-    store = out / f"ur10_render_{config.camera_width}x{config.camera_height}"
-    bounds = list(range(0, config.train_samples, RENDER_CHUNK)) + [config.train_samples]
-    runs = [Run(f"frames_{a:05d}", dict(config=asdict(config), start=a, stop=b,
+def render_set(config: KinematicsBenchConfig, split: str, out, resume: bool, workers: int) -> np.ndarray:
+    """D_tr's (split "train") or D_test's marker poses through the rendered camera, in
+    chunks of RENDER_CHUNK frames run (and stored, for --resume) as Monte Carlo runs; a
+    chunk whose record is stored without its frames (they are not committed) is rendered
+    again."""
+    size = f"{config.camera_width}x{config.camera_height}"
+    store = out / (f"ur10_render_{size}" if split == "train" else f"ur10_render_{split}_{size}")
+    count = config.train_samples if split == "train" else config.fk_test
+    bounds = list(range(0, count, RENDER_CHUNK)) + [count]
+    runs = [Run(f"frames_{a:05d}", dict(config=asdict(config), start=a, stop=b, split=split,
                                         path=str(store / f"frames_{a:05d}.npy")))
             for a, b in zip(bounds[:-1], bounds[1:])]
+    for run in runs:
+        if not Path(run.args["path"]).is_file():
+            (store / f"{run.key}.json").unlink(missing_ok=True)
     results = run_monte_carlo(runs, render_chunk, store, resume=resume, quiet=True, label="frames", workers=workers)
     failed = [key for key, r in results.items() if r["failed"]]
     if failed:
-        raise RuntimeError(f"rendering D_tr failed in chunks {failed}: {results[failed[0]].get('error')}")
+        raise RuntimeError(f"rendering D_{split} failed in chunks {failed}: {results[failed[0]].get('error')}")
     return np.concatenate([np.load(run.args["path"]) for run in runs])
 
 
@@ -215,26 +230,30 @@ def residual_summary(s) -> dict:
     return classes
 
 
-def fk_and_control(config, structure, q, poses, q_test, camera: UR10Camera) -> dict:
+def fk_and_control(config, structure, q, poses, q_test, test_poses, camera: UR10Camera) -> dict:
     """FK GP on fk_train random samples of D_tr tested on D_test (Table 2.1), then the
     controller to `targets` random poses from all of D_tr, and again with the reached
-    poses added (Table 2.2)."""
+    poses added (Table 2.2). As in the thesis, where D_test and the targets are camera
+    observations, the test set and the targets are the D_test samples in which the camera
+    sees the last marker (`test_poses` finite); the RMSE over all of D_test is reported
+    beside. Errors against the true poses."""
     last = structure.marker_sequence[-1]
     seen = np.flatnonzero(np.isfinite(poses[:, last, 0, 0]))
+    test_seen = np.flatnonzero(np.isfinite(test_poses[:, last, 0, 0]))
     rng = np.random.default_rng([config.seed, 20])
     train = rng.choice(seen, config.fk_train, replace=False)
     start = time.perf_counter()
     fk = GPForwardKinematics(structure, restarts=config.fk_restarts, seed=config.seed).fit(q[train], poses[train, last])
     fk_train_s = time.perf_counter() - start
     truth = ur10_poses(q_test)[:, last]
-    fk_rmse = np.sqrt(np.mean(pose_differences(fk.predict(q_test), truth) ** 2, axis=0))
+    fk_errors = pose_differences(fk.predict(q_test), truth)
     ideal = add_camera_noise(ur10_poses(q[train])[:, last:last + 1], config.position_noise, config.rotation_noise,
                              np.random.default_rng([config.seed, 30]))[:, 0]
     fk_ideal = GPForwardKinematics(structure, restarts=config.fk_restarts, seed=config.seed).fit(q[train], ideal)
-    fk_ideal_rmse = np.sqrt(np.mean(pose_differences(fk_ideal.predict(q_test), truth) ** 2, axis=0))
+    ideal_errors = pose_differences(fk_ideal.predict(q_test), truth)
     train_errors = np.linalg.norm(poses[train, last, :3, 3] - ur10_poses(q[train])[:, last, :3, 3], axis=1)
     fk_all = fk.condition_on(q[seen], poses[seen, last])
-    q_targets = q_test[rng.choice(len(q_test), config.targets, replace=False)]
+    q_targets = q_test[rng.choice(test_seen, config.targets, replace=False)]
     first = control_errors(fk_all, q_targets, q[0], camera, last)
     reached = np.stack([row["q"] for row in first["runs"]])
     measured = camera.measure(reached)[:, last]
@@ -242,7 +261,10 @@ def fk_and_control(config, structure, q, poses, q_test, camera: UR10Camera) -> d
     fk_more = fk_all.condition_on(np.vstack([q[seen], reached[added]]),
                                   np.concatenate([poses[seen, last], measured[added]]))
     second = control_errors(fk_more, q_targets, q[0], camera, last)
-    return {"fk_rmse": fk_rmse.tolist(), "fk_train_s": fk_train_s, "fk_ideal_camera_rmse": fk_ideal_rmse.tolist(),
+    return {"fk_rmse": _rmse(fk_errors[test_seen]), "fk_rmse_all_test": _rmse(fk_errors),
+            "test_seen_samples": int(test_seen.size), "fk_train_s": fk_train_s,
+            "fk_ideal_camera_rmse": _rmse(ideal_errors[test_seen]),
+            "fk_ideal_camera_rmse_all_test": _rmse(ideal_errors),
             "fk_train_position_error_quantiles_m": dict(zip(("50", "90", "99", "100"), np.quantile(
                 train_errors, [0.5, 0.9, 0.99, 1.0]).tolist())), "ctrl_rmse": first["rmse"],
             "ctrl_true_rmse": first["true_rmse"], "ctrl2_rmse": second["rmse"],
@@ -272,8 +294,12 @@ def control_errors(fk, q_targets, q_start, camera: UR10Camera, last: int) -> dic
     errors, true_errors = pose_differences(measured, X_targets), pose_differences(true, X_targets)
     for r, e, unseen_t in zip(runs, errors, unseen):
         r["error"], r["measured"] = e, not unseen_t
-    return {"runs": runs, "rmse": np.sqrt(np.mean(errors ** 2, axis=0)).tolist(),
-            "true_rmse": np.sqrt(np.mean(true_errors ** 2, axis=0)).tolist()}
+    return {"runs": runs, "rmse": _rmse(errors), "true_rmse": _rmse(true_errors)}
+
+
+def _rmse(errors: np.ndarray) -> list[float]:
+    """Per-component RMSE of pose differences (N, 6)."""
+    return np.sqrt(np.mean(errors ** 2, axis=0)).tolist()
 
 
 def _summary(run: dict) -> dict:
@@ -370,6 +396,8 @@ def run(options: BenchOptions) -> BenchReport:
            for kind, name in (("pos_err_m", "position_error_m"), ("rot_err_deg", "rotation_error_deg"))},
         **{f"fk_rmse_{k}": v for k, v in zip(POSE_KEYS, fk)},
         **{f"fk_ideal_camera_rmse_{k}": v for k, v in zip(POSE_KEYS, ur10.get("fk_ideal_camera_rmse", nan6))},
+        **{f"fk_rmse_all_test_{k}": v for k, v in zip(POSE_KEYS, ur10.get("fk_rmse_all_test", nan6))},
+        "fk_test_seen_samples": ur10.get("test_seen_samples", 0),
         **{f"ctrl_rmse_{k}": v for k, v in zip(POSE_KEYS, ctrl)},
         **{f"ctrl2_rmse_{k}": v for k, v in zip(POSE_KEYS, ctrl2)},
         "runs_failed": len(results) - len(finished), "workers": options.workers,
