@@ -80,9 +80,11 @@ class FusedPosterior:
             x = gp.X_                                                           # (N, 6)
             self.outputs, self.points = len(rbfs), x.shape[0]                   # P, N
             inverse_squared = torch.stack([k.lengthscales ** -2 for k in rbfs])  # (P, 6)
-            self.inverse_squared_t = inverse_squared.T                          # (6, P)
+            # −½‖(x − x_n)/ℓ‖² = −½‖x/ℓ‖² − ½‖x_n/ℓ‖² + (x/ℓ²)·x_n, the −½ and −2 folded
+            # into the precomputed terms (scalings by powers of 2: the same bits as applying them)
+            self.half_inverse_squared_t = -0.5 * inverse_squared.T             # (6, P)
             self.train_scaled = (x * inverse_squared[:, None]).permute(2, 0, 1).reshape(6, -1)  # (6, P·N)
-            self.train_norms = ((x ** 2) @ self.inverse_squared_t).T           # (P, N)
+            self.half_train_norms = ((x ** 2) @ self.half_inverse_squared_t).T # (P, N)
             self.rbf_variance = torch.stack([k.variance for k in rbfs])         # (P,)
             self.alpha = gp.alpha_                                              # (P, N)
             identity = torch.eye(x.shape[0], dtype=x.dtype, device=x.device)
@@ -100,9 +102,9 @@ class FusedPosterior:
         """Latent mean and variance (M, P) at model inputs (M, 6); differentiable."""
         m, p, n = inputs.shape[0], self.outputs, self.points
         squared_inputs = inputs ** 2
-        squared = ((squared_inputs @ self.inverse_squared_t)[:, :, None] + self.train_norms
-                   - 2.0 * (inputs @ self.train_scaled).view(m, p, n))          # (M, P, N)
-        cross = self.rbf_variance[:, None] * torch.exp(-0.5 * squared)          # squared ≥ −1e-15: no clamp
+        exponent = ((squared_inputs @ self.half_inverse_squared_t)[:, :, None] + self.half_train_norms
+                    + (inputs @ self.train_scaled).view(m, p, n))               # (M, P, N), ≤ 1e-15
+        cross = self.rbf_variance[:, None] * torch.exp(exponent)
         prior = self.rbf_variance                                               # (P,)
         if self.has_mpk:
             factors = (inputs @ self.mpk_train).view(m, p, self.degree, n) + self.mpk_constants[..., None]
