@@ -37,7 +37,8 @@ def test_fk_jacobian_matches_central_differences(model):
     fk, q_test, _, _, _ = model
     q = q_test[:3]
     jacobian = fk.jacobian(q)
-    step = 1e-3                 # smaller steps meet the round-off of a near-noiseless GP
+    step = 1e-2                 # truncation error ~3e-5; below 1e-3 the round-off of a
+                                # near-noiseless GP (σ_n ≈ 4e-6 m) dominates, by BLAS
     for j in range(q.shape[1]):
         plus, minus = q.copy(), q.copy()
         plus[:, j] += step

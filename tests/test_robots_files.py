@@ -1,5 +1,7 @@
 """Committed description files: up to date with their generators, tags decode, lookups fail clearly."""
 
+import re
+
 import cv2
 import numpy as np
 import pytest
@@ -9,10 +11,19 @@ from robogp.models.robots.generate import generated_files
 from robogp.models.robots.tags import NUM_TAG_IMAGES, TAG_BORDER_PIXELS, TAG_PIXELS, tag_image
 
 
+NUMBER = re.compile(r"-?\d+\.?\d*(?:[eE][-+]?\d+)?")
+
+
 def test_committed_urdfs_equal_generator_output():
+    """The same text, numbers to 1e-12: the markers' poses come out of linear algebra whose
+    last bit differs between BLAS builds (2e-16 on one machine's ur10.urdf)."""
     for name, text in generated_files().items():
         stale = f"{name} is stale: run python -m robogp.models.robots.generate"
-        assert (ROBOTS_DIRECTORY / name).read_text() == text, stale
+        committed = (ROBOTS_DIRECTORY / name).read_text()
+        assert NUMBER.sub("#", committed) == NUMBER.sub("#", text), stale
+        np.testing.assert_allclose(np.array(NUMBER.findall(committed), dtype=float),
+                                   np.array(NUMBER.findall(text), dtype=float), rtol=0, atol=1e-12,
+                                   err_msg=stale)
 
 
 def test_shipped_tag_pngs_equal_regenerated_images_and_decode_to_their_ids():
