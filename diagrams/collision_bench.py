@@ -279,8 +279,8 @@ def evaluate(cfg: CollisionBenchConfig, data: dict, out: Path, clock: dict) -> B
                 windows, out / "collision_joint1_fig4_3.png"))
     figures.insert(0, plot_rmse_bars(rmse, out / "collision_rmse_fig4_2.png"))
     timing_rows = even_subset(train.num_samples, cfg.timing_posterior_samples)
-    speed = {name: monitor_speed(conditioned(models[name], MonitorSignals.from_dataset(train),
-                                             train.motor_current, timing_rows),
+    train_signals = MonitorSignals.from_dataset(train)
+    speed = {name: monitor_speed(conditioned(models[name], train_signals, train.motor_current, timing_rows),
                                  thresholds[name], rule, data["scenarios"]["joint1"][0], cfg.timing_samples)
              for name, rule in (("FC", variance_rule), ("FCG", None))}
     metrics = {"protocol_note": PROTOCOL_NOTE, "sigma_v": sigma_v, "sigma_v_cv_mse": {str(k): v for k, v in cv_scores.items()},
@@ -343,7 +343,14 @@ def headline(metrics: dict) -> dict:
             return int(sum(sum(d[name]["detected"]) for d in detection.values()))
         return int(sum(d[name][field] for d in detection.values()))
 
-    delays = [x for d in detection.values() for x in d["FC"]["delay_s"] if np.isfinite(x)]
+    def pooled(name, field):
+        """`field`'s per-push values of model `name` over both scenarios, finite ones only."""
+        return [x for d in detection.values() for x in d[name][field] if np.isfinite(x)]
+
+    def median_delay_ms(name):
+        delays = pooled(name, "delay_s")
+        return 1e3 * float(np.median(delays)) if delays else float("nan")
+
     sigma = metrics["sigma_cd"]
     head = {
         "joints": len(fc_qs),
@@ -357,8 +364,8 @@ def headline(metrics: dict) -> dict:
         "false_positives_PP": count("PP", "false_positives"),
         "false_positives_MO": count("MO", "false_positives"),
         "false_positives_FC_variance": count("FC_variance", "false_positives"),
-        **{f"push_held_fraction_median_{name}": float(np.median(
-            [x for d in detection.values() for x in d[name]["held_fraction"]])) for name in ("FC", "FCG")},
+        **{f"push_held_fraction_median_{name}": float(np.median(pooled(name, "held_fraction")))
+           for name in ("FC", "FCG")},
         "collision_free_s": float(sum(d["FC"]["collision_free_s"] for d in detection.values())),
         "sigma_cd_FC_max": float(max(sigma["FC"])),
         "sigma_cd_SP_max": float(max(sigma["SP"])),
@@ -366,7 +373,7 @@ def headline(metrics: dict) -> dict:
         "sigma_cd_MO_max": float(max(sigma["MO"])),
         "sigma_cd_FC_over_SP_max": float(np.max(np.asarray(sigma["FC"]) / np.asarray(sigma["SP"]))),
         **{f"sigma_cd_{name}_j{j + 1}": float(v) for name in ("FC", "SP") for j, v in enumerate(sigma[name])},
-        "delay_ms_median_FC": 1e3 * float(np.median(delays)) if delays else float("nan"),
+        "delay_ms_median_FC": median_delay_ms("FC"),
         "monitor_us_median": metrics["speed"]["FC"]["fixed_us_median"],
         "monitor_variance_us_median": metrics["speed"]["FC"]["variance_us_median"],
         "scenario_realtime_factor": float(min(d["realtime_factor"] for d in detection.values())),
@@ -378,8 +385,7 @@ def headline(metrics: dict) -> dict:
     head.update({"fcg_qs_rmse_best_joints": int(((fcg_qs < pp_qs) & (fcg_qs < sp_qs)).sum()),
                  "pushes_detected_FCG": count("FCG", "detected"),
                  "false_positives_FCG": count("FCG", "false_positives"),
-                 "delay_ms_median_FCG": 1e3 * float(np.nanmedian(
-                     [x for d in detection.values() for x in d["FCG"]["delay_s"]])),
+                 "delay_ms_median_FCG": median_delay_ms("FCG"),
                  "monitor_us_median_FCG": metrics["speed"]["FCG"]["fixed_us_median"],
                  "sigma_cd_FCG_over_SP_max": float(np.max(np.asarray(sigma["FCG"]) / np.asarray(sigma["SP"]))),
                  **{f"sigma_cd_FCG_j{j + 1}": float(v) for j, v in enumerate(sigma["FCG"])}})

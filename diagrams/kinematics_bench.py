@@ -155,7 +155,12 @@ def ur10_experiments(config: KinematicsBenchConfig, out, resume: bool = False, w
     """§2.6.2–2.6.4 on D_tr / D_test through the same way-points, measured by `config.camera`."""
     q, q_test = ur10_train_signals(config)
     camera = UR10Camera(config)
-    poses = render_set(config, "train", out, resume, workers) if camera.rendered else camera.measure(q)
+
+    def measured(split, joints):
+        """The split's marker poses: rendered in stored chunks, or through the ideal camera."""
+        return render_set(config, split, out, resume, workers) if camera.rendered else camera.measure(joints)
+
+    poses = measured("train", q)
     curve, samples_to_correct, identify_s, structure = [], -1, float("nan"), None
     for count in config.ur10_samples:
         start = time.perf_counter()
@@ -173,8 +178,7 @@ def ur10_experiments(config: KinematicsBenchConfig, out, resume: bool = False, w
     last = curve[-1]
     if last["samples"] == len(q):
         result["identify_s_all_samples"], result["all_samples_correct"] = last["identify_s"], last["correct"]
-    test_poses = render_set(config, "test", out, resume, workers) if camera.rendered else camera.measure(q_test)
-    return {**result, **fk_and_control(config, structure, q, poses, q_test, test_poses, camera)}
+    return {**result, **fk_and_control(config, structure, q, poses, q_test, measured("test", q_test), camera)}
 
 
 def ur10_train_signals(config: KinematicsBenchConfig) -> tuple[np.ndarray, np.ndarray]:
