@@ -30,12 +30,11 @@ from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 
 from robogp.diagrams.robot_diagram import add_model_file
 from robogp.diagrams.simulation import _dataset, _set_initial_state
-from robogp.diagrams.ur10 import UR10_TOOL_FRAME, UR10Config, make_ur10_diagram
+from robogp.diagrams.ur10 import UR10_TOOL_FRAME, UR10Config, make_ur10_diagram, ur10_circle
 from robogp.models.checks import check_seed
 from robogp.models.datasets import Dataset
 from robogp.models.robots import UR10_Q_REF, ur10_urdf
-from robogp.models.trajectories import (QuinticWaypoints, cartesian_circle,
-                                        random_hemisphere_waypoints)
+from robogp.models.trajectories import QuinticWaypoints, random_hemisphere_waypoints
 
 PUSH_LINKS = ("link_2", "link_3", "link_4", "link_5", "link_6")
 
@@ -106,17 +105,9 @@ def wrap_angle(angle):
 
 
 def circle_then_rest(config: UR10Config, revolutions: float = 1.0):
-    """The circle of `config` (radius, speed) from UR10_Q_REF, `revolutions` turns; it holds
-    its end at rest after. Centred `radius` in +x of the flange (the −x circle of the
-    UR10 builder passes near the shoulder singularity, where the IK flips)."""
-    plant = ur10_plant()
-    tool = plant.GetFrameByName(UR10_TOOL_FRAME)
-    context = plant.CreateDefaultContext()
-    plant.SetPositions(context, UR10_Q_REF)
-    start = plant.CalcPointsPositions(context, tool, np.zeros(3), plant.world_frame())[:, 0]
-    center = start + np.array([config.circle_radius, 0.0, 0.0])
-    return cartesian_circle(plant, tool, UR10_Q_REF, center=center, radius=config.circle_radius,
-                            speed=config.circle_speed, revolutions=revolutions)
+    """The UR10's circle (`ur10_circle`) of `config` (radius, speed), `revolutions` turns;
+    it holds its end at rest after."""
+    return ur10_circle(ur10_plant(), config, revolutions)
 
 
 def body_centre(plant: MultibodyPlant, body: str) -> tuple[float, float, float]:

@@ -2,7 +2,8 @@
 
 SCARA with model bias (Fig. 3.2): per run k, the data come from the SCARA with
 kinematics perturbed by seed k (`ScaraConfig.kinematics_seed`), 2000 training and 2000
-test samples of 200-sinusoid trajectories, torque noise σ = 0.01 N·m; FE, PP and SP use
+test samples (one every 50 ms) of 200-sinusoid trajectories kept inside the joint limits,
+torque noise σ = 0.01 N·m; FE, PP and SP use
 the nominal regressor; nMSE per joint for FE, PP, SP, GIP, RBF, NN. Data efficiency
 (Fig. 3.3): nominal SCARA, 4000 + 4000 samples, GMSE against the training size for NN,
 PP, RBF, GIP. UR10 (with friction): 20-sinusoid exploration about UR10_Q_REF for
@@ -50,16 +51,22 @@ from robogp.models.robots import SCARA_NOMINAL, scara_urdf_text, ur10_urdf_text
 
 @dataclass(frozen=True)
 class InverseDynamicsBenchConfig:
-    """Sizes in samples (SCARA every 10 ms, UR10 every 8 ms), durations in s.
+    """Sizes in samples (SCARA every `scara_log_period`, UR10 every 8 ms), durations in s.
 
     The data sizes are the thesis' but for the UR10 test (reaching of `ur10_test_samples`
     plus the circle, 7850 samples, instead of 22324 + 2988); what the thesis leaves to its
     code (optimiser iterations, the subset for hyperparameters, NN epochs) is sized so
-    that the full run fits in about half an hour of one CPU.
+    that the full run fits in about half an hour of one CPU. The thesis gives no SCARA
+    sample time (its torques come from (3.1) on the known trajectories); at 10 ms, 2000
+    samples span 20 s, less than the periods of the slowest of the 200 sinusoids, so train
+    and test sat in different parts of the joint space and every test extrapolated
+    (seed 0: 70 % of GIP's joint-4 squared error from q4 below the training minimum); at
+    50 ms, 100 s cover the excitation's range.
     """
 
     scara_samples: int = 2000
     scara_runs: int = 20
+    scara_log_period: float = 0.05                  # s between SCARA samples
     torque_noise_std: float = 0.01                  # N·m
     efficiency_sizes: tuple[int, ...] = (250, 500, 1000, 2000, 4000)
     efficiency_test: int = 4000
@@ -113,17 +120,18 @@ def _scara_estimators(cfg: InverseDynamicsBenchConfig, seed: int, names=None) ->
     return {name: makers[name]() for name in (names or makers)}
 
 
-def _scara_data(seconds: float, seed: int, kinematics_seed, noise: float) -> Dataset:
-    config = ScaraConfig(kinematics_seed=kinematics_seed)
-    return generate_dataset("scara", seconds, seed, config=config, torque_noise_std=noise)
+def _scara_data(cfg: InverseDynamicsBenchConfig, samples: int, seed: int, kinematics_seed) -> Dataset:
+    """`samples` SCARA samples every cfg.scara_log_period, torque noise cfg.torque_noise_std."""
+    config = ScaraConfig(kinematics_seed=kinematics_seed, log_period=cfg.scara_log_period)
+    return generate_dataset("scara", samples * cfg.scara_log_period, seed, config=config,
+                            torque_noise_std=cfg.torque_noise_std)
 
 
 def scara_run(seed: int, config: dict) -> dict:
     """One Monte Carlo run of the model-bias study: nMSE (joints,) per estimator."""
     cfg = InverseDynamicsBenchConfig(**config)
-    seconds = cfg.scara_samples * ScaraConfig.log_period
-    train = _scara_data(seconds, 2 * seed, seed, cfg.torque_noise_std)
-    test = _scara_data(seconds, 2 * seed + 1, seed, cfg.torque_noise_std)
+    train = _scara_data(cfg, cfg.scara_samples, 2 * seed, seed)
+    test = _scara_data(cfg, cfg.scara_samples, 2 * seed + 1, seed)
     result = {"nmse": {}, "train_s": {}}
     for name, estimator in _scara_estimators(cfg, seed).items():
         start = time.perf_counter()
@@ -137,9 +145,8 @@ def efficiency_run(seed: int, config: dict) -> dict:
     """GMSE against the training size on the nominal SCARA (no model bias)."""
     cfg = InverseDynamicsBenchConfig(**config)
     largest = max(cfg.efficiency_sizes)
-    train = _scara_data(largest * ScaraConfig.log_period, 2 * seed, None, cfg.torque_noise_std)
-    test = _scara_data(cfg.efficiency_test * ScaraConfig.log_period, 2 * seed + 1, None,
-                       cfg.torque_noise_std)
+    train = _scara_data(cfg, largest, 2 * seed, None)
+    test = _scara_data(cfg, cfg.efficiency_test, 2 * seed + 1, None)
     curves = {}
     for size in cfg.efficiency_sizes:
         rows = slice(0, size)

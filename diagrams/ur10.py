@@ -29,8 +29,8 @@ class UR10Config(RobotDiagramConfig):
     wrist_range [rad]: with reaching, each way-point also turns joint 6 to a uniform
     random angle within ±wrist_range of UR10_Q_REF's (0: joint 6 stays, as the position
     IK leaves it), at most max_joint_speed;
-    circle_radius [m] and circle_speed [m/s]: the Cartesian circle of §3.4/§4.6, centred
-    circle_radius behind the flange's position at UR10_Q_REF, in a horizontal plane.
+    circle_radius [m] and circle_speed [m/s]: the Cartesian circle of §3.4/§4.6
+    (`ur10_circle`).
     """
 
     num_sinusoids: int = 20
@@ -72,14 +72,24 @@ def _ur10_trajectory(config: UR10Config, plant: MultibodyPlant):
                                                seed=config.seed)
         return _turn_wrist(reaching, config) if config.wrist_range > 0 else reaching
     if config.trajectory == "circle":
-        context = plant.CreateDefaultContext()
-        plant.SetPositions(context, UR10_Q_REF)
-        start = plant.CalcPointsPositions(context, tool, np.zeros(3), plant.world_frame())[:, 0]
-        center = start - np.array([config.circle_radius, 0.0, 0.0])
-        return cartesian_circle(plant, tool, UR10_Q_REF, center=center,
-                                radius=config.circle_radius, speed=config.circle_speed)
+        return ur10_circle(plant, config)
     raise ValueError(f"config.trajectory: expected 'sinusoids', 'waypoints' or 'circle', "
                      f"got {config.trajectory!r}")
+
+
+def ur10_circle(plant: MultibodyPlant, config: UR10Config, revolutions: float = 1.0):
+    """The circle of §3.4/§4.6 for `plant`'s UR10: config.circle_radius [m] at
+    config.circle_speed [m/s], `revolutions` turns, horizontal, centred circle_radius in +x
+    of the flange's position at UR10_Q_REF, from the IK solution nearest UR10_Q_REF. (A
+    circle centred in −x passes 3 cm from the base's axis: the shoulder singularity, where
+    the IK spun joint 1 at 11 rad/s.)"""
+    tool = plant.GetFrameByName(UR10_TOOL_FRAME)
+    context = plant.CreateDefaultContext()
+    plant.SetPositions(context, UR10_Q_REF)
+    start = plant.CalcPointsPositions(context, tool, np.zeros(3), plant.world_frame())[:, 0]
+    center = start + np.array([config.circle_radius, 0.0, 0.0])
+    return cartesian_circle(plant, tool, UR10_Q_REF, center=center, radius=config.circle_radius,
+                            speed=config.circle_speed, revolutions=revolutions)
 
 
 def _turn_wrist(reaching: QuinticWaypoints, config: UR10Config) -> QuinticWaypoints:

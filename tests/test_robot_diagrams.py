@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 from robogp.diagrams.robots import ROBOTS, make_robot_diagram, robot_config
+from robogp.diagrams.scara import within_limits
 from robogp.diagrams.simulation import simulate
+from robogp.diagrams.ur10 import UR10_TOOL_FRAME, ur10_circle
 from robogp.models.robots.ur10 import UR10_Q_REF
 from robogp.models.trajectories import QuinticWaypoints, random_sinusoids
 
@@ -113,6 +115,35 @@ def test_meshcat_recording_is_written_as_static_html(tmp_path):
     simulate(diagram, plant, handles, 0.1, html_path=tmp_path / "ur10.html")
     html = (tmp_path / "ur10.html").read_text()
     assert "<html" in html.lower() and len(html) > 10_000
+
+
+def test_ur10_circle_keeps_clear_of_the_shoulder_singularity():
+    _, plant, _ = make_robot_diagram("ur10", robot_config("ur10", trajectory="circle"))
+    circle = ur10_circle(plant, robot_config("ur10"))
+    q, qd, _ = circle.evaluate(np.arange(0.0, circle.duration, 0.05))
+    assert np.abs(qd).max() < 0.3                       # rad/s; through the singularity, 11
+    context = plant.CreateDefaultContext()
+    tool = plant.GetFrameByName(UR10_TOOL_FRAME)
+    radial = []
+    for q_t in q[::20]:
+        plant.SetPositions(context, q_t)
+        p = plant.CalcPointsPositions(context, tool, np.zeros(3), plant.world_frame())[:, 0]
+        radial.append(np.hypot(p[0], p[1]))
+    assert min(radial) > 0.15                           # m from the base's axis
+
+
+def test_scara_reference_stays_inside_the_joint_limits_where_its_sinusoids_would_not():
+    lower, upper = np.array([-1.0, -1.0, 0.0, -1.0]), np.array([1.0, 1.0, 0.195, 1.0])
+    offset = 0.5 * (lower + upper)
+    raw = random_sinusoids(offset, [0.2, 0.6, 0.03, 0.2], seed=39)
+    times = np.arange(0.0, 100.0, 0.05)
+    kept = within_limits(raw, lower, upper, duration=100.0, period=0.05)
+    q_raw, q_kept = raw.evaluate(times)[0], kept.evaluate(times)[0]
+    room = 0.45 * (upper - lower)                         # 5 % of the range from each limit
+    assert (np.abs(q_raw - offset).max(axis=0) > room)[[1, 2]].all()      # the draw crosses
+    assert (np.abs(q_kept - offset).max(axis=0) <= room + 1e-12).all()
+    np.testing.assert_array_equal(kept.amplitudes[[0, 3]], raw.amplitudes[[0, 3]])
+    np.testing.assert_array_equal(kept.angular_velocities, raw.angular_velocities)
 
 
 def test_scara_kinematics_seed_builds_the_perturbed_robot():
