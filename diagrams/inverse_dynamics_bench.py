@@ -207,13 +207,14 @@ def loop_run(seed: int, config: dict, friction: bool = False) -> dict:
     """Tracking RMSE on the UR10: the models learn K_eq i under PD on sinusoids of one
     seed, then track those of another. Without friction the true-model inverse dynamics
     is exact; with it, every controller (true-model inverse dynamics included) drives
-    the same plant with friction and GIP uses its friction option."""
+    the same plant with friction. GIP uses its friction option in both: K_eq i holds the
+    drive's motor damping, linear in q̇, which (3.8) lacks."""
     cfg = InverseDynamicsBenchConfig(**config)
     data = generate_dataset("ur10", cfg.loop_train_samples * UR10Config.log_period, 300 + seed,
                             config=UR10Config(ki=[0.0] * 6, friction=friction))
     rows = slice(0, None, max(1, cfg.loop_train_samples // cfg.loop_gp_samples))
     gp = dict(max_iter=cfg.gp_max_iter, train_samples=cfg.gp_train_samples, seed=seed)
-    models = {"gip": GIPInverseDynamics(["revolute"] * 6, friction=friction and cfg.gip_friction, **gp),
+    models = {"gip": GIPInverseDynamics(["revolute"] * 6, friction=cfg.gip_friction, **gp),
               "rbf": RBFInverseDynamics(6, **gp)}
     for model in models.values():
         model.fit(*_xyz(data, rows), motor_torque(data)[rows])
@@ -227,7 +228,9 @@ def loop_friction_run(seed: int, config: dict) -> dict:
 
 
 def speed(cfg: InverseDynamicsBenchConfig, repeats: int = 200) -> dict:
-    """One-thread timings of GIP at N = timing_samples (random UR10-like inputs)."""
+    """One-thread timings of GIP at N = timing_samples (random UR10-like inputs), and a
+    yardstick of the machine: one plain numpy (6, 28) × (28, N) float64 product, the
+    largest of a prediction's products (it reads the q̈, q̇_v monomials once)."""
     with torch_threads(1):
         rng = np.random.default_rng(cfg.seed)
         n, count = 6, cfg.timing_samples
@@ -247,8 +250,11 @@ def speed(cfg: InverseDynamicsBenchConfig, repeats: int = 200) -> dict:
             single.negative_log_marginal_likelihood().backward()
 
         gradient = [_seconds(nlml_gradient) for _ in range(3)]
+        weights, monomials = rng.normal(size=(n, 28)), rng.normal(size=(28, count))
+        product = [_seconds(lambda: weights @ monomials) for _ in range(repeats)]
     return {"samples": count, "predict_us_median": 1e6 * float(np.median(predict)),
-            "nlml_grad_s_median": float(np.median(gradient))}
+            "nlml_grad_s_median": float(np.median(gradient)),
+            "reference_product_us_median": 1e6 * float(np.median(product))}
 
 
 def _seconds(fn) -> float:
@@ -350,5 +356,6 @@ def headline(metrics: dict, cfg: InverseDynamicsBenchConfig) -> dict:
         head["efficiency_gip_over_pp_largest"] = float(gip[-1] / pp[-1])
     head["gip_predict_us_median"] = metrics["speed"]["predict_us_median"]
     head[f"gip_nlml_grad_s_n{metrics['speed']['samples']}"] = metrics["speed"]["nlml_grad_s_median"]
+    head["reference_product_us_median"] = metrics["speed"]["reference_product_us_median"]
     head["runs_failed"] = len(metrics["failed"])
     return head
