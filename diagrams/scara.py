@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.geometry import Meshcat
@@ -14,7 +14,7 @@ from robogp.diagrams.robot_diagram import (RobotDiagramConfig, RobotHandles, Rob
 from robogp.models.drives import SCARA_DRIVE
 from robogp.models.friction import scara_friction
 from robogp.models.robots import perturbed_scara_urdf, scara_urdf
-from robogp.models.trajectories import SumOfSinusoids, random_sinusoids
+from robogp.models.trajectories import random_sinusoids, within_limits
 
 
 @dataclass
@@ -63,21 +63,6 @@ def _scara_trajectory(config: ScaraConfig, plant: MultibodyPlant):
                                   config.seed)
     return within_limits(trajectory, lower, upper, config.duration, config.log_period)
 
-
-def within_limits(trajectory: SumOfSinusoids, lower, upper, duration: float, period: float,
-                  margin: float = 0.05) -> SumOfSinusoids:
-    """`trajectory` with each joint's amplitudes scaled down, where needed, so that on
-    [0, duration] (sampled every `period` [s]) it stays `margin` of the joint's range
-    inside its finite limits (n,) [rad or m]: a reference that reaches a limit would
-    record the limit's force, which no rigid-body model has (a 200-sinusoid sum peaks near
-    4 σ, past the range/6 of `position_std`)."""
-    q = trajectory.evaluate(np.arange(0.0, duration + period, period))[0] - trajectory.offset
-    finite = np.isfinite(lower) & np.isfinite(upper)
-    span = np.where(finite, upper - lower, 0.0)
-    room = np.minimum(upper - trajectory.offset, trajectory.offset - lower) - margin * span
-    peak = np.abs(q).max(axis=0, initial=0.0)
-    scale = np.where(finite & (peak > room), room / np.maximum(peak, 1e-300), 1.0)
-    return replace(trajectory, amplitudes=trajectory.amplitudes * scale[:, None])
 
 
 # Gains: about 20–60 rad/s and damping ratio 0.6–0.8 on the link inertias (joint 4 carries

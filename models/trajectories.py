@@ -6,7 +6,8 @@ prismatic joint]; after `duration` it holds its last position at rest.
 
 - `random_sinusoids`: each joint a sum of N sinusoids of random amplitude, angular
   velocity and phase (§2.6.1, §3.4: 200 sinusoids with ω in [−2, 2] rad/s); analytic
-  derivatives.
+  derivatives; `within_limits` scales a joint's amplitudes down to keep it inside its
+  limits over a duration.
 - `random_hemisphere_waypoints`: reaching random points of a hemisphere (§4.6): the points
   are mapped to joint way-points by position-only inverse kinematics, then joined by
   rest-to-rest quintic segments in joint space at a random fraction of a speed limit.
@@ -16,7 +17,7 @@ prismatic joint]; after `duration` it holds its last position at rest.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
@@ -84,6 +85,22 @@ def random_sinusoids(offset, position_std, num_sinusoids: int = 200,
     angular_velocities = rng.uniform(-max_angular_velocity, max_angular_velocity, shape)
     phases = rng.uniform(0.0, 2.0 * np.pi, shape)
     return SumOfSinusoids(offset, amplitudes, angular_velocities, phases)
+
+
+def within_limits(trajectory: SumOfSinusoids, lower, upper, duration: float, period: float,
+                  margin: float = 0.05) -> SumOfSinusoids:
+    """`trajectory` with each joint's amplitudes scaled down, where needed, so that on
+    [0, duration] (sampled every `period` [s]) it stays `margin` of the joint's range
+    inside its finite limits (n,) [rad or m]: a reference that reaches a limit would
+    record the limit's force, which no rigid-body model has (a 200-sinusoid sum peaks near
+    4 σ of its standard deviation)."""
+    q = trajectory.evaluate(np.arange(0.0, duration + period, period))[0] - trajectory.offset
+    finite = np.isfinite(lower) & np.isfinite(upper)
+    span = np.where(finite, upper - lower, 0.0)
+    room = np.minimum(upper - trajectory.offset, trajectory.offset - lower) - margin * span
+    peak = np.abs(q).max(axis=0, initial=0.0)
+    scale = np.where(finite & (peak > room), room / np.maximum(peak, 1e-300), 1.0)
+    return replace(trajectory, amplitudes=trajectory.amplitudes * scale[:, None])
 
 
 @dataclass(frozen=True)

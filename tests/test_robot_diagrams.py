@@ -1,16 +1,13 @@
 """Closed-loop robot diagrams: tracking, drives and friction in the loop, bad arguments."""
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
 from robogp.diagrams.robots import ROBOTS, make_robot_diagram, robot_config
-from robogp.diagrams.scara import within_limits
 from robogp.diagrams.simulation import simulate
 from robogp.diagrams.ur10 import UR10_TOOL_FRAME, ur10_circle
 from robogp.models.robots.ur10 import UR10_Q_REF
-from robogp.models.trajectories import QuinticWaypoints, random_sinusoids
+from robogp.models.trajectories import QuinticWaypoints, random_sinusoids, within_limits
 
 
 def run(robot, duration=2.0, **overrides):
