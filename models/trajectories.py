@@ -177,13 +177,17 @@ class SplineTrajectory:
 
 def position_ik(plant: MultibodyPlant, frame: Frame, targets, q_start, *,
                 damping: float = 1e-2, posture_gain: float = 0.1, iterations: int = 200,
-                tolerance: float = 1e-7) -> np.ndarray:
+                tolerance: float = 1e-7, restarts: int = 20, reached: float = 1e-5) -> np.ndarray:
     """Joint positions (K, n) that put the origin of `frame` at each target p_WF (K, 3) [m].
 
     Damped least squares on the translational Jacobian, continued from one target to the
     next (so neighbouring targets give neighbouring solutions), with a null-space pull
-    towards `q_start` and the plant's joint limits enforced. An unreachable target gives
-    the nearest point the iteration finds.
+    towards `q_start` and the plant's joint limits enforced. Where the continued solve
+    ends farther than `reached` [m] from its target (stuck at a joint limit or a
+    singularity), it is solved again from q_start and from `restarts` random
+    configurations within ±π of it (seeded by the target's index), and the solution
+    nearest the previous one (largest joint step) among those that reach it is kept. An
+    unreachable target gives the nearest point any of them finds.
     """
     targets = np.atleast_2d(np.asarray(targets, dtype=np.float64))
     q_nominal = np.asarray(q_start, dtype=np.float64)
@@ -191,25 +195,58 @@ def position_ik(plant: MultibodyPlant, frame: Frame, targets, q_start, *,
     if targets.shape[1] != 3 or q_nominal.shape != (n,):
         raise ValueError(f"position_ik: expected targets (K, 3) and q_start ({n},), "
                          f"got {targets.shape} and {q_nominal.shape}")
-    context = plant.CreateDefaultContext()
-    world = plant.world_frame()
-    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    solve = _DampedLeastSquares(plant, frame, q_nominal, damping, posture_gain, iterations, tolerance)
     q = q_nominal.copy()
     solutions = np.empty((targets.shape[0], n))
     for index, target in enumerate(targets):
-        for _ in range(iterations):
-            plant.SetPositions(context, q)
-            error = target - plant.CalcPointsPositions(context, frame, np.zeros(3), world)[:, 0]
-            J = plant.CalcJacobianTranslationalVelocity(
-                context, JacobianWrtVariable.kQDot, frame, np.zeros(3), world, world)
-            J_pinv = J.T @ np.linalg.inv(J @ J.T + damping**2 * np.eye(3))
-            null_space = np.eye(n) - np.linalg.pinv(J) @ J
-            step = J_pinv @ error + null_space @ (posture_gain * (q_nominal - q))
-            q = np.clip(q + step, lower, upper)
-            if np.linalg.norm(error) < tolerance:
-                break
-        solutions[index] = q
+        solution, error = solve(target, q)
+        if error > reached:
+            shifts = np.random.default_rng([index, 5]).uniform(-np.pi, np.pi, (restarts, n))
+            starts = [q_nominal] * (index > 0) + list(np.clip(q_nominal + shifts, solve.lower, solve.upper))
+            tries = [solve(target, start) for start in starts] + [(solution, error)]
+            good = [t for t in tries if t[1] <= reached]
+            solution = (min(good, key=lambda t: np.abs(t[0] - q).max()) if good
+                        else min(tries, key=lambda t: t[1]))[0]
+        q = solutions[index] = solution
     return solutions
+
+
+@dataclass
+class _DampedLeastSquares:
+    """One position-IK solve of `position_ik` from a start q [rad]: (q, error [m])."""
+
+    plant: MultibodyPlant
+    frame: Frame
+    q_nominal: np.ndarray
+    damping: float
+    posture_gain: float
+    iterations: int
+    tolerance: float
+
+    def __post_init__(self):
+        self.context = self.plant.CreateDefaultContext()
+        self.lower = self.plant.GetPositionLowerLimits()
+        self.upper = self.plant.GetPositionUpperLimits()
+
+    def __call__(self, target: np.ndarray, q_start: np.ndarray) -> tuple[np.ndarray, float]:
+        plant, world, n = self.plant, self.plant.world_frame(), self.q_nominal.size
+        q = np.asarray(q_start, dtype=np.float64)
+        for _ in range(self.iterations):
+            error = target - self._position(q)
+            J = plant.CalcJacobianTranslationalVelocity(
+                self.context, JacobianWrtVariable.kQDot, self.frame, np.zeros(3), world, world)
+            J_pinv = J.T @ np.linalg.inv(J @ J.T + self.damping**2 * np.eye(3))
+            null_space = np.eye(n) - np.linalg.pinv(J) @ J
+            step = J_pinv @ error + null_space @ (self.posture_gain * (self.q_nominal - q))
+            q = np.clip(q + step, self.lower, self.upper)
+            if np.linalg.norm(error) < self.tolerance:
+                break
+        return q, float(np.linalg.norm(target - self._position(q)))
+
+    def _position(self, q: np.ndarray) -> np.ndarray:
+        self.plant.SetPositions(self.context, q)
+        return self.plant.CalcPointsPositions(self.context, self.frame, np.zeros(3),
+                                              self.plant.world_frame())[:, 0]
 
 
 def random_hemisphere_waypoints(plant: MultibodyPlant, frame: Frame, q_start, *,

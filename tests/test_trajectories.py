@@ -103,6 +103,16 @@ def test_cartesian_circle_keeps_the_tool_on_the_circle_at_30_mm_per_s(ur10):
     assert circle.duration == pytest.approx(0.1 * 2 * np.pi * 0.3 / 0.03)
 
 
+def test_hemisphere_waypoints_restart_the_ik_where_the_continued_solve_sticks(ur10):
+    # seed 400: continued from point to point, the solve ended stuck at the ±2π limits of
+    # joints 3 and 4, 0.1–0.8 m from every target, the arm stretched at 1.2 m
+    plant, tool = ur10
+    trajectory = random_hemisphere_waypoints(plant, tool, UR10_Q_REF, num_points=10, seed=400)
+    p = tool_positions(plant, tool, trajectory.waypoints[1:])
+    radius = np.linalg.norm(p, axis=1)
+    assert (radius > 0.5 - 1e-4).all() and (radius < 1.1 + 1e-4).all() and (p[:, 2] > -1e-4).all()
+
+
 def test_hemisphere_waypoints_reach_points_of_the_half_shell(ur10):
     plant, tool = ur10
     trajectory = random_hemisphere_waypoints(plant, tool, UR10_Q_REF, num_points=5,
