@@ -75,3 +75,16 @@ def even_subset(count: int, size: int | None) -> np.ndarray:
     if size < 1:
         raise ValueError(f"train_samples: expected a positive number of samples, got {size}")
     return np.linspace(0, count - 1, int(size)).round().astype(np.int64)
+
+
+def stratified_subset(mask, size: int | None) -> np.ndarray:
+    """`size` indices of range(len(mask)), sorted: half of them (or all there are)
+    evenly spaced among the True entries of `mask` (N,), the rest evenly spaced among the
+    False ones; all when size is None or ≥ N."""
+    mask = np.asarray(mask, dtype=bool)
+    if size is None or size >= mask.size:
+        return np.arange(mask.size)
+    inside, outside = np.flatnonzero(mask), np.flatnonzero(~mask)
+    half = min(inside.size, max(int(size) // 2, int(size) - outside.size))
+    return np.sort(np.concatenate([inside[even_subset(inside.size, half)] if half else inside[:0],
+                                   outside[even_subset(outside.size, int(size) - half)]]))

@@ -9,6 +9,7 @@ from robogp.models.collision import (ESTIMATORS, CurrentMonitor, MomentumObserve
                                      ParametricTorque, QuasiStaticGate, StepPredictor, Thresholds,
                                      collision_flags, detection_summary, fixed_thresholds,
                                      split_rmse, variance_thresholds)
+from robogp.models.arrays import stratified_subset
 from robogp.models.collision.estimators import GATED_CONTROL
 from robogp.models.collision.signals import VELOCITY_RESOLUTION, drive_friction_features
 from robogp.models.drives import UR10_DRIVE
@@ -87,6 +88,29 @@ def test_friction_features_and_gate_by_hand():
     gate = QuasiStaticGate(1, SIGMA_V)
     x = torch.tensor([[0.0, 5e-3], [0.0, -0.5], [0.0, -9e-3]], dtype=torch.float64)
     assert gate(x).tolist() == [1.0, 0.0, 1.0]
+
+
+def test_stratified_subset_takes_half_from_each_side_or_all_of_the_smaller():
+    mask = np.arange(100) % 10 == 0                                   # 10 True of 100
+    rows = stratified_subset(mask, 40)
+    assert rows.size == 40 and np.array_equal(rows, np.unique(rows))
+    assert mask[rows].sum() == 10                                     # all 10, 30 others
+    rows = stratified_subset(mask, 12)
+    assert mask[rows].sum() == 6 and (~mask[rows]).sum() == 6
+    assert mask[stratified_subset(~mask, 40)].sum() == 10             # 10 False: all of them
+    assert np.array_equal(stratified_subset(mask, None), np.arange(100))
+
+
+def test_fc_trains_its_hyperparameters_on_half_quasi_static_samples(regressor):
+    signals, current = synthetic(regressor, 240, 0)
+    signals = signals.rows(slice(0, 200))                # 97 of 200 samples still
+    model = ESTIMATORS["FC"](regressor, sigma_v=SIGMA_V, train_samples=60)
+    for j, design in enumerate(model.designs(signals)):
+        rows = model._training_rows(j, design)
+        still = np.abs(signals.qd[rows, j]) < SIGMA_V
+        assert rows.size == 60 and still.sum() == 30
+    pp = ESTIMATORS["PP"](regressor, train_samples=60)
+    assert np.array_equal(pp._training_rows(0, pp.designs(signals)[0]), np.linspace(0, 199, 60).round())
 
 
 def test_gated_rbf_equals_the_explicit_product_a_k_a():

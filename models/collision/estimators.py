@@ -16,8 +16,9 @@ Each joint's current is divided by its RMS value, not centred: the priors have z
 mean, and Φ^d has no constant column to absorb a subtracted mean (on the UR10's
 shoulder, whose mean current is mostly the arm's weight, centring made PP's trained σ_n
 0.88 A and its dynamic RMSE 1.1 A; without it 0.25 A and 0.08 A). Hyperparameters
-by L-BFGS-B on the marginal likelihood of `train_samples` evenly spaced samples, then the
-posterior conditions on all samples given to `fit` (5000 in §4.6). `predict` costs
+by L-BFGS-B on the marginal likelihood of `train_samples` evenly spaced samples (FC and
+FCG: half of them among the joint's quasi-static samples), then the posterior conditions
+on all samples given to `fit` (5000 in §4.6). `predict` costs
 O(N) a query for the mean and O(N²) for the variance; `robogp.models.collision.step.
 StepPredictor` answers one sample in numpy for a control-rate block. The regressor rows
 Φ^d cost 10 inverse dynamics a moving body and sample: pass them as `phi` to evaluate
@@ -32,7 +33,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from robogp.models.arrays import even_subset
+from robogp.models.arrays import even_subset, stratified_subset
 from robogp.models.collision.signals import (VELOCITY_RESOLUTION, MonitorSignals, QuasiStaticGate,
                                              check_sigma_v, drive_friction_features, quasi_static)
 from robogp.models.dynamics import RigidBodyRegressor
@@ -122,10 +123,14 @@ class CurrentEstimator:
         return self
 
     def _fit_one(self, j: int, x: torch.Tensor, y: torch.Tensor) -> ExactGP:
-        rows = even_subset(x.shape[0], self.train_samples)
+        rows = self._training_rows(j, x)
         gp = ExactGP(self._kernel(j, x[rows]), noise_std=self.noise_std).fit(
             x[rows], y[rows], seed=self.seed, max_iter=self.max_iter)
         return gp if rows.size == x.shape[0] else gp.condition_on(x, y)
+
+    def _training_rows(self, j: int, x: torch.Tensor) -> np.ndarray:
+        """The rows of joint j's design x on which its hyperparameters train."""
+        return even_subset(x.shape[0], self.train_samples)
 
     def predict(self, signals: MonitorSignals, phi: np.ndarray | None = None,
                 return_var: bool = True):
@@ -202,6 +207,15 @@ class FCCurrentEstimator(CurrentEstimator):
         """σ_v: kinetic friction F_k sign(q̇_j) only where the joint slides (4.5); where the
         gate is open the friction is the RBF's to learn, not a Coulomb term of random sign."""
         return self.sigma_v
+
+    def _training_rows(self, j, x):
+        """Half of `train_samples` among joint j's quasi-static samples, half among the
+        others: the gated RBF learns from the quasi-static ones alone, of which an even
+        subset holds about a quarter (on the collision bench's 1000 samples, FC's
+        quasi-static RMSE of joint 2 was 0.60 A from evenly spaced ones, PP's 0.58 A, and
+        0.04 A from these)."""
+        still = QuasiStaticGate(self.num_joints + j, self.sigma_v)(x).numpy() > 0
+        return stratified_subset(still, self.train_samples)
 
     def _np_kernel(self, j, np_design):
         gate = QuasiStaticGate(self.num_joints + j, self.sigma_v)
