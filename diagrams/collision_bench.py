@@ -51,27 +51,26 @@ SIGNALS = ("time", "q", "qd", "qdd", "tau", "motor_current", "commanded_current"
 
 
 PROTOCOL_NOTE = (
-    "Sized for a shared 2-core machine (the full run takes about 15 min): training by 22 "
-    "reaching points with rests (about 33000 samples; the thesis 200 points, 80000 "
-    "samples), GP posteriors on 2000 samples (thesis 5000), hyperparameters on 300 of "
-    "them; test 50 points plus the circle, as in the thesis (about 71000 samples with "
-    "our rests; the thesis' 22000). Every simulation first holds its start for 3 s, not "
-    "logged (the controller starts from zero current). The monitor's cost is timed with "
-    "the posterior on 5000 training samples (the trained hyperparameters), as in the "
-    "thesis. Speeds are thread CPU time (wall time, which counts the other jobs on the "
-    "machine, is reported beside).")
+    "As the thesis, but for the simulated samples (about 45 min on a 2-core machine): "
+    "training by 200 reaching points with rests (about 212000 samples of 8 ms; the "
+    "thesis 80000), GP posteriors on 5000 of them, hyperparameters on 1000 of those (for "
+    "FC and FCG half of them among the joint's quasi-static samples); test 50 points plus "
+    "the circle (about 68000 samples with our rests; the thesis' 22000). Every simulation "
+    "first holds its start for 3 s, not logged (the controller starts from zero current). "
+    "Speeds are thread CPU time (wall time, which counts the other jobs on the machine, "
+    "is reported beside).")
 
 
 @dataclass(frozen=True)
 class CollisionBenchConfig:
     """Sizes in samples or points, times in s, forces in N, currents in A (PROTOCOL_NOTE)."""
 
-    train_points: int = 22
+    train_points: int = 200
     test_points: int = 50
     rest_range: tuple[float, float] = (0.3, 2.0)
     max_joint_speed: float = 1.5                    # rad/s
-    posterior_samples: int = 2000
-    train_samples: int = 300
+    posterior_samples: int = 5000
+    train_samples: int = 1000
     max_iter: int = 100
     sigma_v_candidates: tuple[float, ...] = (3e-3, 1e-2, 3e-2)   # rad/s
     cv_train_samples: int = 200
