@@ -137,8 +137,8 @@ def _add_monitor(builder, plant: MultibodyPlant, control, desired_state, joint_s
     """The CollisionMonitor on q, q̇, q̈, the control errors against `desired_state` (2n),
     the commanded current and the measured one; returns it and the measured-current port."""
     n = control.joint_indices.size
-    monitor = builder.AddSystem(CollisionMonitor(
-        CurrentMonitor(StepPredictor(models.current_model), models.thresholds), config.monitor_period))
+    step = StepPredictor(models.current_model, with_variance=models.thresholds.mode == "variance")
+    monitor = builder.AddSystem(CollisionMonitor(CurrentMonitor(step, models.thresholds), config.monitor_period))
     measured = _add_current_noise(builder, control.motor_current, config, n)
     errors = _add_errors(builder, desired_state, control.joint_state, n)
     for port, name in ((joint_split.get_output_port(0), "joint_position"),

@@ -19,6 +19,7 @@ from pydrake.systems.primitives import LinearSystem
 from robogp.diagrams.collision_scenario import PUSH_LINKS
 from robogp.diagrams.kinematics_loop import KinematicsLoopConfig
 from robogp.diagrams.ur10 import UR10Config
+from robogp.models.collision.detection import THRESHOLD_MODES
 
 # At 640 × 480 px the true triplets' orientation residuals f_r (2.19) stay below about
 # 0.06 rad, while the wrist's wrong one (marker 4 → 6 by joint 6) comes to 0.09–0.1 rad:
@@ -50,9 +51,12 @@ class UR10DemoConfig:
     way-points of the region, of which dynamics_samples train the GIP (hyperparameters on
     gp_train_samples, gp_max_iter L-BFGS-B steps); monitor_waypoints with rests of
     rest_range [s] under GIP + PD for the FC current model (σ_v [rad/s]) on monitor_samples
-    of the first 70 % (hyperparameters on monitor_train_samples), σ_CD = threshold_margin ×
-    the largest error on the last 30 % (a short stretch without the kinematic controller's
-    motions: at 1.25 its start flagged false positives); current_noise_std [A] on the measured current;
+    of the first 70 % (hyperparameters on monitor_train_samples); threshold_mode "variance":
+    σ_CD,j(x) = threshold_margin × κ_j √(var_j(x) + σ_n,j²), κ_j the largest error over that
+    scale on the last 30 % (a short stretch without the kinematic controller's motions,
+    which the posterior variance widens the threshold for: fixed, 9 false positives in the
+    quick demo, variance 4), or "fixed": σ_CD = threshold_margin × the largest error there
+    (at 1.25 its start flagged false positives); current_noise_std [A] on the measured current;
     fk_test_samples: held-out configurations for the FK error; control_period [s] of the
     feed-forward, monitor_period [s]; reference_bandwidth ω [rad/s] of the filter;
     switch_rest [s] at the last way-point before the references go to the kinematic
@@ -78,6 +82,7 @@ class UR10DemoConfig:
     max_angular_velocity: float = 2.5
     rest_range: list[float] = field(default_factory=lambda: [0.3, 1.5])
     sigma_v: float = 0.01
+    threshold_mode: str = "variance"
     threshold_margin: float = 1.5
     current_noise_std: float = 0.02
     control_period: float = 1.0 / 512
@@ -111,6 +116,7 @@ def _check_config(config: UR10DemoConfig) -> None:
     checks = [("push_body", config.push_body in PUSH_LINKS, f"one of {PUSH_LINKS}"),
               ("push_delay", 0 <= config.push_delay and config.push_delay + config.push_duration < config.hold_time,
                "0 ≤ push_delay and push_delay + push_duration < hold_time [s]"),
+              ("threshold_mode", config.threshold_mode in THRESHOLD_MODES, f"one of {THRESHOLD_MODES}"),
               ("threshold_margin", config.threshold_margin >= 1.0, "≥ 1"),
               ("current_noise_std", config.current_noise_std >= 0, "≥ 0 A"),
               ("switch_rest", config.switch_rest >= 0, "≥ 0 s"),

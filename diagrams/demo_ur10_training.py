@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +25,7 @@ from robogp.diagrams.demo_ur10_config import UR10DemoConfig, filtered_trajectory
 from robogp.diagrams.inverse_dynamics_loop import motor_torque
 from robogp.diagrams.kinematics_camera import UR10_WORKSPACE_CENTER
 from robogp.models.collision import (FCCurrentEstimator, MonitorSignals, StepPredictor, Thresholds,
-                                     fixed_thresholds, load_current_estimator)
+                                     fixed_thresholds, load_current_estimator, variance_thresholds)
 from robogp.models.arrays import even_subset
 from robogp.models.dynamics import GIPInverseDynamics, RigidBodyRegressor, load_gp_estimator
 from robogp.models.kinematics.waypoints import random_waypoints, waypoint_trajectory
@@ -111,7 +111,8 @@ def waypoints_with_rests(config: UR10DemoConfig, seed: int) -> QuinticWaypoints:
 
 
 def _fit_monitor(config: UR10DemoConfig, data) -> tuple[FCCurrentEstimator, Thresholds]:
-    """FC on the first 70 % of `data`, σ_CD from its largest error on the rest × margin."""
+    """FC on the first 70 % of `data`; its thresholds (config.threshold_mode) from its
+    largest errors on the rest × margin."""
     cut = int(0.7 * data.num_samples)
     signals = MonitorSignals.from_dataset(data)
     rows = even_subset(cut, config.monitor_samples)
@@ -120,16 +121,24 @@ def _fit_monitor(config: UR10DemoConfig, data) -> tuple[FCCurrentEstimator, Thre
                                train_samples=config.monitor_train_samples, seed=config.seed)
     model.fit(signals.rows(rows), data.motor_current[rows])
     rest = np.arange(cut, data.num_samples)
-    estimate = StepPredictor(model).mean(signals.rows(rest))
-    largest = fixed_thresholds(data.motor_current[rest], estimate).values
-    return model, Thresholds("fixed", config.threshold_margin * largest)
+    step = StepPredictor(model, with_variance=config.threshold_mode == "variance")
+    estimate = step.mean(signals.rows(rest))
+    if config.threshold_mode == "fixed":
+        rule = fixed_thresholds(data.motor_current[rest], estimate)
+    else:
+        rule = variance_thresholds(data.motor_current[rest], estimate, step.variance(signals.rows(rest)),
+                                   model.noise_std_)
+    return model, replace(rule, values=config.threshold_margin * rule.values)
 
 
 def _save_models(models: UR10DemoModels, config: UR10DemoConfig, directory: Path) -> None:
     directory.mkdir(parents=True, exist_ok=True)
     models.feedforward.save(directory / "feedforward")
     models.current_model.save(directory / "current_model")
-    meta = {"config": asdict(config), "thresholds": models.thresholds.values.tolist(), "train_s": models.train_s}
+    rule = models.thresholds
+    thresholds = {"mode": rule.mode, "values": rule.values.tolist(),
+                  "noise_var": None if rule.noise_var is None else rule.noise_var.tolist()}
+    meta = {"config": asdict(config), "thresholds": thresholds, "train_s": models.train_s}
     (directory / "models.json").write_text(json.dumps(meta, indent=1))
 
 
@@ -143,4 +152,4 @@ def _load_models(config: UR10DemoConfig, directory: Path | None) -> UR10DemoMode
     regressor = RigidBodyRegressor(ur10_urdf_text(markers=False))
     return UR10DemoModels(load_gp_estimator(Path(directory) / "feedforward"),
                           load_current_estimator(Path(directory) / "current_model", regressor),
-                          Thresholds("fixed", np.asarray(meta["thresholds"])), meta["train_s"], loaded=True)
+                          Thresholds(**meta["thresholds"]), meta["train_s"], loaded=True)

@@ -66,10 +66,12 @@ def test_models_saved_with_the_same_config_are_loaded_instead_of_trained(tiny_ru
     models = train_ur10_demo_models(tiny_ur10_demo_config, cache_dir=tiny_run[1] / "ur10_demo_models")
     assert models.loaded
     assert models.thresholds.values.shape == (6,)
+    assert models.thresholds.mode == "variance" and models.thresholds.noise_var.shape == (6,)
 
 
 @pytest.mark.parametrize("change, field", [({"push_force": -1.0}, "push_force"), ({"push_body": "link_9"}, "push_body"),
                                             ({"push_delay": 5.0}, "push_delay"), ({"monitor_samples": 0}, "monitor_samples"),
+                                            ({"threshold_mode": "adaptive"}, "threshold_mode"),
                                             ({"kinematics": replace(QUICK_KINEMATICS, camera="ideal")}, "camera")])
 def test_a_bad_config_is_refused_with_the_field_named(change, field):
     with pytest.raises(ValueError, match=field):
