@@ -185,7 +185,8 @@ def position_ik(plant: MultibodyPlant, frame: Frame, targets, q_start, *,
     towards `q_start` and the plant's joint limits enforced. Where the continued solve
     ends farther than `reached` [m] from its target (stuck at a joint limit or a
     singularity), it is solved again from q_start and from `restarts` random
-    configurations within ±π of it (seeded by the target's index), and the solution
+    configurations within ±π of it (seeded by the target's index; a joint that does not
+    move the point at q_start, such as a wrist about its own axis, keeps its value), and the solution
     nearest the previous one (largest joint step) among those that reach it is kept. An
     unreachable target gives the nearest point any of them finds.
     """
@@ -202,6 +203,7 @@ def position_ik(plant: MultibodyPlant, frame: Frame, targets, q_start, *,
         solution, error = solve(target, q)
         if error > reached:
             shifts = np.random.default_rng([index, 5]).uniform(-np.pi, np.pi, (restarts, n))
+            shifts[:, solve.free] = 0.0
             starts = [q_nominal] * (index > 0) + list(np.clip(q_nominal + shifts, solve.lower, solve.upper))
             tries = [solve(target, start) for start in starts] + [(solution, error)]
             good = [t for t in tries if t[1] <= reached]
@@ -227,6 +229,11 @@ class _DampedLeastSquares:
         self.context = self.plant.CreateDefaultContext()
         self.lower = self.plant.GetPositionLowerLimits()
         self.upper = self.plant.GetPositionUpperLimits()
+        self._position(self.q_nominal)
+        J = self.plant.CalcJacobianTranslationalVelocity(
+            self.context, JacobianWrtVariable.kQDot, self.frame, np.zeros(3), self.plant.world_frame(),
+            self.plant.world_frame())
+        self.free = np.abs(J).max(axis=0) < 1e-12       # joints that do not move the point
 
     def __call__(self, target: np.ndarray, q_start: np.ndarray) -> tuple[np.ndarray, float]:
         plant, world, n = self.plant, self.plant.world_frame(), self.q_nominal.size
