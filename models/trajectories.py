@@ -186,8 +186,9 @@ def position_ik(plant: MultibodyPlant, frame: Frame, targets, q_start, *,
     ends farther than `reached` [m] from its target (stuck at a joint limit or a
     singularity), it is solved again from q_start and from `restarts` random
     configurations within ±π of it (seeded by the target's index; a joint that does not
-    move the point at q_start, such as a wrist about its own axis, keeps its value), and the solution
-    nearest the previous one (largest joint step) among those that reach it is kept. An
+    move the point at q_start, such as a wrist about its own axis, keeps its value), and
+    the solution nearest the previous one (largest joint step) among those that reach it
+    is kept. An
     unreachable target gives the nearest point any of them finds.
     """
     targets = np.atleast_2d(np.asarray(targets, dtype=np.float64))
@@ -230,18 +231,14 @@ class _DampedLeastSquares:
         self.lower = self.plant.GetPositionLowerLimits()
         self.upper = self.plant.GetPositionUpperLimits()
         self._position(self.q_nominal)
-        J = self.plant.CalcJacobianTranslationalVelocity(
-            self.context, JacobianWrtVariable.kQDot, self.frame, np.zeros(3), self.plant.world_frame(),
-            self.plant.world_frame())
-        self.free = np.abs(J).max(axis=0) < 1e-12       # joints that do not move the point
+        self.free = np.abs(self._jacobian()).max(axis=0) < 1e-12   # joints that do not move the point
 
     def __call__(self, target: np.ndarray, q_start: np.ndarray) -> tuple[np.ndarray, float]:
-        plant, world, n = self.plant, self.plant.world_frame(), self.q_nominal.size
+        n = self.q_nominal.size
         q = np.asarray(q_start, dtype=np.float64)
         for _ in range(self.iterations):
             error = target - self._position(q)
-            J = plant.CalcJacobianTranslationalVelocity(
-                self.context, JacobianWrtVariable.kQDot, self.frame, np.zeros(3), world, world)
+            J = self._jacobian()
             J_pinv = J.T @ np.linalg.inv(J @ J.T + self.damping**2 * np.eye(3))
             null_space = np.eye(n) - np.linalg.pinv(J) @ J
             step = J_pinv @ error + null_space @ (self.posture_gain * (self.q_nominal - q))
@@ -254,6 +251,12 @@ class _DampedLeastSquares:
         self.plant.SetPositions(self.context, q)
         return self.plant.CalcPointsPositions(self.context, self.frame, np.zeros(3),
                                               self.plant.world_frame())[:, 0]
+
+    def _jacobian(self) -> np.ndarray:
+        """∂p/∂q (3, n) of the frame's origin at the context's q (set by `_position`)."""
+        world = self.plant.world_frame()
+        return self.plant.CalcJacobianTranslationalVelocity(
+            self.context, JacobianWrtVariable.kQDot, self.frame, np.zeros(3), world, world)
 
 
 def random_hemisphere_waypoints(plant: MultibodyPlant, frame: Frame, q_start, *,
