@@ -10,7 +10,8 @@ from sklearn.gaussian_process.kernels import RBF as SkRBF
 from sklearn.gaussian_process.kernels import ConstantKernel
 
 from robogp.models.gp import ExactGP, NotPositiveDefiniteError
-from robogp.models.gp.linalg import gaussian_negative_log_likelihood
+from robogp.models.gp.linalg import (LAPACK_MIN_SIZE, cholesky_ex, cholesky_inverse,
+                                    gaussian_negative_log_likelihood)
 from robogp.models.kernels import RBF, Kernel, Linear
 
 
@@ -241,3 +242,25 @@ def test_nlml_gradient_equals_autograd_through_the_cholesky_factorisation():
     for ours, theirs in zip(closed_form, torch.autograd.grad(reference, parameters)):
         assert theirs.abs().max() > 1e-3
         assert torch.allclose(ours, theirs, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+def test_lapack_cholesky_and_inverse_equal_torchs(dtype):
+    rng = np.random.default_rng(21)
+    n = LAPACK_MIN_SIZE
+    A = torch.as_tensor(rng.normal(size=(3, n, n)), dtype=dtype)
+    gram = A @ A.transpose(-1, -2) / n + 0.1 * torch.eye(n, dtype=dtype)
+    gram[1, 0, 0] = -1.0                                  # not positive definite: info says so
+    lower = gram.tril()                                   # the upper triangle is not read
+    factor, info = cholesky_ex(lower)
+    reference, reference_info = torch.linalg.cholesky_ex(gram)
+    assert factor.dtype == dtype and (info != 0).tolist() == (reference_info != 0).tolist() == [False, True, False]
+    tolerance = 1e-12 if dtype == torch.float64 else 1e-4
+    for b in (0, 2):
+        assert torch.equal(factor[b], factor[b].tril())
+        assert torch.allclose(factor[b], reference[b], rtol=0, atol=tolerance)
+        inverse = cholesky_inverse(factor[b])
+        expected = torch.cholesky_inverse(reference[b])
+        assert torch.equal(inverse, inverse.T)
+        assert torch.allclose(inverse, expected, rtol=0, atol=tolerance * float(expected.abs().max()))
+    assert torch.equal(lower, gram.tril())                # the input is left as it was

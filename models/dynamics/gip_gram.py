@@ -42,43 +42,62 @@ def _block_rows(shape) -> int:
     return max(1, min(shape[0], BLOCK_ENTRIES // max(1, shape[1])))
 
 
-def _chain_forward(left, right, weights) -> torch.Tensor:
-    """Π_f (left_f ∘ weights_f) right_fᵀ (N, N'), `_block_rows` rows at a time."""
+def _blocks(shape, symmetric: bool):
+    """(rows, width) of each block of K (N, N'): `_block_rows` rows, all N' columns, or
+    for a symmetric K only the columns up to the block's last row (its lower triangle)."""
+    step = _block_rows(shape)
+    for start in range(0, shape[0], step):
+        stop = min(start + step, shape[0])
+        yield slice(start, stop), (stop if symmetric else shape[1])
+
+
+def _scratch(like: torch.Tensor, shape) -> list:
+    """A buffer of `_block_rows` × N' entries, viewed contiguously at any block's shape."""
+    flat = like.new_empty(_block_rows(shape) * shape[1])
+    return lambda rows, width: flat[:rows * width].view(rows, width)
+
+
+def _chain_forward(left, right, weights, symmetric=False) -> torch.Tensor:
+    """Π_f (left_f ∘ weights_f) right_fᵀ (N, N'), `_block_rows` rows at a time; when
+    symmetric (right is left), only the lower triangle's blocks, then mirrored."""
     scaled = [a * v for a, v in zip(left, weights)]
     result = left[0].new_empty(left[0].shape[0], right[0].shape[0])
-    step = _block_rows(result.shape)
-    scratch = left[0].new_empty(step, result.shape[1])
-    for start in range(0, result.shape[0], step):
-        rows = slice(start, start + step)
-        block = result[rows]
-        torch.matmul(scaled[0][rows], right[0].T, out=block)
-        for a, b in zip(scaled[1:], right[1:]):
-            factor = scratch[:block.shape[0]]
-            block.mul_(torch.matmul(a[rows], b.T, out=factor))
+    scratch = _scratch(result, result.shape)
+    for rows, width in _blocks(result.shape, symmetric):
+        block = result[rows, :width]
+        size = block.shape[0]
+        for f, (a, b) in enumerate(zip(scaled, right)):
+            factor = torch.matmul(a[rows], b[:width].T, out=scratch(size, width))
+            block.copy_(factor) if f == 0 else block.mul_(factor)
+        if symmetric:
+            result[:rows.start, rows] = block[:, :rows.start].T
     return result
 
 
-def _chain_weight_gradients(left, right, weights, grad) -> list[torch.Tensor]:
+def _chain_weight_gradients(left, right, weights, grad, symmetric=False) -> list[torch.Tensor]:
     """Σ_ij G_ij ∂K_ij/∂v_f for every f, K = `_chain_forward`, G = grad (N, N'), by blocks
-    of `_block_rows`: the factors and their prefix products are recomputed per block."""
+    of `_block_rows`: the factors and their prefix products are recomputed per block. A
+    symmetric K needs only its lower triangle, weighted by G_ij + G_ji below the diagonal
+    block (K_ij = K_ji) and by G in it."""
     count = len(left)
     scaled = [a * v for a, v in zip(left, weights)]
     grads = [torch.zeros_like(v) for v in weights]
-    step = _block_rows(grad.shape)
-    shape = (step, grad.shape[1])
-    factors = [grad.new_empty(shape) for _ in range(count)]
-    prefixes = factors[:1] + [grad.new_empty(shape) for _ in range(count - 2)]   # Π_{g≤f} k_g
-    running, others = grad.new_empty(shape), grad.new_empty(shape)
-    for start in range(0, grad.shape[0], step):
-        rows = slice(start, start + step)
-        size = grad[rows].shape[0]
-        k = [torch.matmul(a[rows], b.T, out=buffer[:size]) for a, b, buffer in zip(scaled, right, factors)]
+    buffers = [_scratch(grad, grad.shape) for _ in range(2 * count + 1)]
+    for rows, width in _blocks(grad.shape, symmetric):
+        size = rows.stop - rows.start
+        factors, prefixes = buffers[:count], buffers[count:2 * count - 1]          # Π_{g≤f} k_g
+        k = [torch.matmul(a[rows], b[:width].T, out=buffer(size, width))
+             for a, b, buffer in zip(scaled, right, factors)]
+        prefix = [k[0]]
         for f in range(1, count - 1):
-            torch.mul(prefixes[f - 1][:size], k[f], out=prefixes[f][:size])
-        carry = running[:size].copy_(grad[rows])                               # G ∘ Π_{g>f} k_g
+            prefix.append(torch.mul(prefix[-1], k[f], out=prefixes[f](size, width)))
+        carry = buffers[-2](size, width).copy_(grad[rows, :width])               # G ∘ Π_{g>f} k_g
+        if symmetric:
+            carry[:, :rows.start] += grad[:rows.start, rows].T
+        others = buffers[-1](size, width)
         for f in reversed(range(count)):
-            product = torch.mul(prefixes[f - 1][:size], carry, out=others[:size]) if f > 0 else carry
-            grads[f] += ((product @ right[f]) * left[f][rows]).sum(0)
+            product = torch.mul(prefix[f - 1], carry, out=others) if f > 0 else carry
+            grads[f] += ((product @ right[f][:width]) * left[f][rows]).sum(0)
             if f > 0:
                 carry.mul_(k[f])
     return grads
@@ -86,29 +105,34 @@ def _chain_weight_gradients(left, right, weights, grad) -> list[torch.Tensor]:
 
 class _InnerProductChain(torch.autograd.Function):
     """K = Π_f (A_f ∘ v_f) B_fᵀ for A_f (N, M_f), B_f (N', M_f), v_f (M_f,); gradients for
-    the v_f only (the A_f, B_f must not require grad). Arguments: F, then A_1..A_F,
-    B_1..B_F, v_1..v_F. Saves no N × N' array: backward recomputes the factors by blocks."""
+    the v_f only (the A_f, B_f must not require grad). Arguments: F, symmetric (B is A),
+    then A_1..A_F, B_1..B_F, v_1..v_F. Saves no N × N' array: backward recomputes the
+    factors by blocks."""
 
     @staticmethod
-    def forward(ctx, count, *tensors):
+    def forward(ctx, count, symmetric, *tensors):
         left, right, weights = tensors[:count], tensors[count:2 * count], tensors[2 * count:]
-        ctx.count = count
+        ctx.count, ctx.symmetric = count, symmetric
         ctx.save_for_backward(*tensors)
-        return _chain_forward(left, right, weights)
+        return _chain_forward(left, right, weights, symmetric)
 
     @staticmethod
     def backward(ctx, grad):
         count, saved = ctx.count, ctx.saved_tensors
-        grads = _chain_weight_gradients(saved[:count], saved[count:2 * count], saved[2 * count:], grad)
-        return (None, *([None] * 2 * count), *grads)
+        grads = _chain_weight_gradients(saved[:count], saved[count:2 * count], saved[2 * count:], grad,
+                                        ctx.symmetric)
+        return (None, None, *([None] * 2 * count), *grads)
 
 
-def inner_product_chain(left: list[torch.Tensor], right: list[torch.Tensor],
+def inner_product_chain(left: list[torch.Tensor], right: list[torch.Tensor] | None,
                         weights: list[torch.Tensor]) -> torch.Tensor:
-    """Π_f (left_f ∘ weights_f) right_fᵀ (N, N'); only `weights` may require grad."""
+    """Π_f (left_f ∘ weights_f) right_fᵀ (N, N'); right None: the symmetric K of left with
+    itself (N, N), of which half is evaluated. Only `weights` may require grad."""
+    symmetric = right is None
+    right = left if symmetric else right
     if torch.is_grad_enabled() and any(v.requires_grad for v in weights):
-        return _InnerProductChain.apply(len(weights), *left, *right, *weights)
-    return _chain_forward(left, right, weights)
+        return _InnerProductChain.apply(len(weights), symmetric, *left, *right, *weights)
+    return _chain_forward(left, right, weights, symmetric)
 
 
 class GIPProduct(Product):
@@ -127,8 +151,8 @@ class GIPProduct(Product):
         if diag or x1.requires_grad or x2.requires_grad:
             return super().forward(x1, x2, diag)
         left, weights = zip(*(monomial_expansion(k, x1) for k in self.kernels))
-        right = left if x2 is x1 else [monomial_expansion(k, x2)[0] for k in self.kernels]
-        return inner_product_chain(list(left), list(right), list(weights))
+        right = None if x2 is x1 else [monomial_expansion(k, x2)[0] for k in self.kernels]
+        return inner_product_chain(list(left), right, list(weights))
 
     def spec(self):
         return {**super().spec(), "type": "GIPProduct"}

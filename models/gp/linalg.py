@@ -1,14 +1,24 @@
-"""Cholesky factorisation with growing jitter, and the GP solves built on it."""
+"""Cholesky factorisation with growing jitter, and the GP solves built on it.
+
+On the CPU, from LAPACK_MIN_SIZE rows, the factorisation and the inverse from it call
+LAPACK's potrf and potri through scipy, in place on one copy and on torch's number of
+threads: torch's `cholesky_inverse` takes about twice as long as potri.
+"""
 
 from __future__ import annotations
 
+import functools
 import math
 
+import numpy as np
+import scipy.linalg.lapack as lapack
 import torch
+from threadpoolctl import ThreadpoolController
 
 JITTER_START = 1e-10  # relative to the mean of the diagonal
 JITTER_MAX = 1e-4
 JITTER_GROWTH = 10.0
+LAPACK_MIN_SIZE = 512  # rows from which a factorisation is worth the thread-limit call
 
 
 class NotPositiveDefiniteError(ValueError):
@@ -21,7 +31,7 @@ def robust_cholesky(matrix: torch.Tensor) -> tuple[torch.Tensor, float]:
     Tries no jitter first, then JITTER_START·mean(diag), growing ×10 up to JITTER_MAX;
     raises NotPositiveDefiniteError past that.
     """
-    factor, info = torch.linalg.cholesky_ex(matrix)
+    factor, info = cholesky_ex(matrix)
     if not info.any():
         return factor, 0.0
     scale = matrix.diagonal(dim1=-2, dim2=-1).mean(-1).abs().clamp_min(1e-300)
@@ -29,7 +39,7 @@ def robust_cholesky(matrix: torch.Tensor) -> tuple[torch.Tensor, float]:
     jitter = JITTER_START
     while jitter <= JITTER_MAX:
         shifted = matrix + (jitter * scale)[..., None, None] * identity
-        factor, info = torch.linalg.cholesky_ex(shifted)
+        factor, info = cholesky_ex(shifted)
         if not info.any():
             return factor, jitter
         jitter *= JITTER_GROWTH
@@ -38,11 +48,78 @@ def robust_cholesky(matrix: torch.Tensor) -> tuple[torch.Tensor, float]:
         "mean diagonal; try a larger noise_std, rescaled inputs, or a kernel with fewer degeneracies")
 
 
+def _uses_lapack(matrix: torch.Tensor) -> bool:
+    """Whether `matrix` (..., N, N) takes the scipy LAPACK path: a CPU float32/float64
+    array of at least LAPACK_MIN_SIZE rows that no gradient flows through."""
+    return matrix.device.type == "cpu" and matrix.dtype in (torch.float32, torch.float64) \
+        and matrix.shape[-1] >= LAPACK_MIN_SIZE and not (torch.is_grad_enabled() and matrix.requires_grad)
+
+
+@functools.cache
+def _blas_controller() -> ThreadpoolController:
+    return ThreadpoolController()
+
+
+def _lapack_threads():
+    """A context that runs scipy's BLAS on torch's current number of threads."""
+    return _blas_controller().limit(limits=torch.get_num_threads(), user_api="blas")
+
+
+def _square_matrices(tensor: torch.Tensor):
+    """The (N, N) matrices of a C-contiguous tensor (..., N, N), as numpy views of their
+    transposes: Fortran-ordered, so that LAPACK works on them in place."""
+    flat = tensor.reshape(-1, *tensor.shape[-2:])
+    return [matrix.numpy().T for matrix in flat]
+
+
+def cholesky_ex(matrix: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """`torch.linalg.cholesky_ex`: (L lower with zeros above, info (...,) nonzero where
+    not positive definite) for matrix (..., N, N), reading its lower triangle."""
+    if not _uses_lapack(matrix):
+        return torch.linalg.cholesky_ex(matrix)
+    factor = matrix.contiguous().clone()
+    info = torch.zeros(factor.shape[:-2], dtype=torch.int32).reshape(-1)
+    with _lapack_threads():
+        for b, upper in enumerate(_square_matrices(factor)):      # Lᵀ of the lower triangle
+            potrf = lapack.get_lapack_funcs("potrf", (upper,))
+            _, info[b] = potrf(upper, lower=0, overwrite_a=1, clean=1)
+    return factor, info.reshape(factor.shape[:-2])
+
+
+def cholesky_inverse(factor: torch.Tensor) -> torch.Tensor:
+    """(L Lᵀ)⁻¹ (..., N, N), symmetric, for the lower Cholesky factor L (..., N, N)."""
+    if not _uses_lapack(factor):
+        return torch.cholesky_inverse(factor)
+    inverse = factor.contiguous().clone()
+    with _lapack_threads():
+        for upper in _square_matrices(inverse):
+            potri = lapack.get_lapack_funcs("potri", (upper,))
+            _, info = potri(upper, lower=0, overwrite_c=1)
+            if info != 0:
+                raise ValueError(f"cholesky_inverse: LAPACK potri failed with info {info}")
+            _mirror_lower(upper.T)
+    return inverse
+
+
+def _mirror_lower(matrix: np.ndarray, block: int = 256) -> None:
+    """Copy the lower triangle of a square array onto its upper one, in place, by blocks
+    of columns (a strided transpose at once would thrash the cache)."""
+    n = matrix.shape[0]
+    for start in range(0, n, block):
+        stop = min(n, start + block)
+        matrix[start:stop, stop:] = matrix[stop:, start:stop].T
+        diagonal = matrix[start:stop, start:stop]
+        upper = np.triu_indices(stop - start, 1)
+        diagonal[upper] = diagonal.T[upper]
+
+
 def cholesky_solve(factor: torch.Tensor, rhs: torch.Tensor) -> torch.Tensor:
-    """(L Lᵀ)⁻¹ rhs for factor L (..., N, N) and rhs (..., N) or (..., N, K)."""
+    """(L Lᵀ)⁻¹ rhs for factor L (..., N, N) and rhs (..., N) or (..., N, K), by two
+    triangular solves (torch's `cholesky_solve` is several times slower on the CPU)."""
     if rhs.ndim == factor.ndim - 1:
-        return torch.cholesky_solve(rhs[..., None], factor).squeeze(-1)
-    return torch.cholesky_solve(rhs, factor)
+        return cholesky_solve(factor, rhs[..., None]).squeeze(-1)
+    half = torch.linalg.solve_triangular(factor, rhs, upper=False)
+    return torch.linalg.solve_triangular(factor.transpose(-1, -2), half, upper=True)
 
 
 class _GaussianNegativeLogLikelihood(torch.autograd.Function):
@@ -70,10 +147,13 @@ class _GaussianNegativeLogLikelihood(torch.autograd.Function):
     @staticmethod
     def backward(ctx, grad_output):
         factor, alpha = ctx.saved_tensors
+        n = factor.shape[-1]
         grad_gram = grad_noise = grad_residual = None
         if ctx.needs_input_grad[0] or ctx.needs_input_grad[1]:
-            grad_gram = torch.cholesky_inverse(factor)                          # K⁻¹
-            grad_gram.sub_(alpha[..., :, None] * alpha[..., None, :]).mul_(0.5 * grad_output)
+            grad_gram = cholesky_inverse(factor)                                # K⁻¹
+            for inverse, weights in zip(grad_gram.view(-1, *grad_gram.shape[-2:]), alpha.view(-1, n)):
+                inverse.addr_(weights, weights, alpha=-1.0)                      # − α αᵀ, in place
+            grad_gram.mul_(0.5 * grad_output)
             if ctx.needs_input_grad[1]:
                 grad_noise = grad_gram.diagonal(dim1=-2, dim2=-1).sum(-1)
         if ctx.needs_input_grad[2]:
