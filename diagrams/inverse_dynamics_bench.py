@@ -228,9 +228,11 @@ def loop_friction_run(seed: int, config: dict) -> dict:
 
 
 def speed(cfg: InverseDynamicsBenchConfig, repeats: int = 200) -> dict:
-    """One-thread timings of GIP at N = timing_samples (random UR10-like inputs), and a
-    yardstick of the machine: one plain numpy (6, 28) × (28, N) float64 product, the
-    largest of a prediction's products (it reads the q̈, q̇_v monomials once)."""
+    """One-thread timings of GIP at N = timing_samples (random UR10-like inputs), and two
+    yardsticks of the machine: one plain numpy (6, 28) × (28, N) float64 product, the
+    largest of a prediction's products (it reads the q̈, q̇_v monomials once), and the
+    prediction's floor: its multiply-adds (`GIPMean.multiply_adds`) at the rate of a
+    512 × 512 matrix product."""
     with torch_threads(1):
         rng = np.random.default_rng(cfg.seed)
         n, count = 6, cfg.timing_samples
@@ -252,9 +254,13 @@ def speed(cfg: InverseDynamicsBenchConfig, repeats: int = 200) -> dict:
         gradient = [_seconds(nlml_gradient) for _ in range(3)]
         weights, monomials = rng.normal(size=(n, 28)), rng.normal(size=(28, count))
         product = [_seconds(lambda: weights @ monomials) for _ in range(repeats)]
+        square = rng.normal(size=(2, 512, 512))
+        gemm_flops = 2 * 512 ** 3 / min(_seconds(lambda: square[0] @ square[1]) for _ in range(20))
     return {"samples": count, "predict_us_median": 1e6 * float(np.median(predict)),
             "nlml_grad_s_median": float(np.median(gradient)),
-            "reference_product_us_median": 1e6 * float(np.median(product))}
+            "reference_product_us_median": 1e6 * float(np.median(product)),
+            "gemm_gflops": gemm_flops / 1e9,
+            "predict_floor_us": 1e6 * 2 * model._mean.multiply_adds / gemm_flops}
 
 
 def _seconds(fn) -> float:
@@ -357,5 +363,7 @@ def headline(metrics: dict, cfg: InverseDynamicsBenchConfig) -> dict:
     head["gip_predict_us_median"] = metrics["speed"]["predict_us_median"]
     head[f"gip_nlml_grad_s_n{metrics['speed']['samples']}"] = metrics["speed"]["nlml_grad_s_median"]
     head["reference_product_us_median"] = metrics["speed"]["reference_product_us_median"]
+    head["gip_predict_floor_us"] = metrics["speed"]["predict_floor_us"]
+    head["gemm_gflops"] = metrics["speed"]["gemm_gflops"]
     head["runs_failed"] = len(metrics["failed"])
     return head

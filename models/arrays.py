@@ -10,17 +10,20 @@ from typing import Any, Iterator
 
 import numpy as np
 import torch
+from threadpoolctl import threadpool_limits
 
 DEFAULT_DTYPE = torch.float64
 
 
 @contextmanager
 def torch_threads(count: int) -> Iterator[None]:
-    """Runs the block on `count` torch threads, restoring the previous count afterwards."""
+    """Runs the block on `count` threads of torch and of the BLAS that numpy and scipy
+    load, restoring the previous counts afterwards."""
     previous = torch.get_num_threads()
     torch.set_num_threads(count)
     try:
-        yield
+        with threadpool_limits(limits=count, user_api="blas"):
+            yield
     finally:
         torch.set_num_threads(previous)
 

@@ -22,9 +22,12 @@ class GPInverseDynamicsFeedforward(LeafSystem):
         - valid
 
     desired_state (2n: q, v) [rad, rad/s]; desired_acceleration (n) [rad/s²];
-    torque (n) [N·m]; valid (1): 0 until the first update and while the last input was
-    not finite, else 1. Prismatic joints in m, m/s, m/s² and N.
-    Discrete: updates every `period` seconds; holds the last valid torque otherwise.
+    torque (n) [N·m]; valid (1): 0 while the last input was not finite, else 1.
+    Prismatic joints in m, m/s, m/s² and N.
+    Discrete: updates at initialisation and every `period` seconds; holds the last valid
+    torque otherwise. The update at initialisation matters: a discrete plant stepping at
+    t = 0 reads the block's state before that time's updates, so without it the first
+    step would have no feed-forward (a transient that PD takes ~0.5 s to damp).
     The model is any fitted `robogp.models.dynamics` estimator (GIP or a baseline).
     """
 
@@ -41,6 +44,7 @@ class GPInverseDynamicsFeedforward(LeafSystem):
         self._desired_acceleration = self.DeclareVectorInputPort("desired_acceleration", n)
         self._torque_state = self.DeclareDiscreteState(n)
         self._valid_state = self.DeclareDiscreteState([0.0])
+        self.DeclareInitializationDiscreteUpdateEvent(self._update)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareStateOutputPort("torque", self._torque_state)
         self.DeclareStateOutputPort("valid", self._valid_state)

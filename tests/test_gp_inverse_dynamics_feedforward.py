@@ -5,6 +5,7 @@ feed-forward plus PD tracks better than PD alone."""
 
 import numpy as np
 import pytest
+from pydrake.systems.analysis import Simulator
 
 from robogp.diagrams.datasets import generate_dataset
 from robogp.diagrams.inverse_dynamics_loop import TrackingConfig, compare_tracking, motor_torque
@@ -47,6 +48,20 @@ def test_feedforward_outputs_model_torque_and_holds_it_on_nan(scara_model):
     held, flag = _update(block, context)
     assert np.array_equal(held, torque) and flag[0] == 0.0
     assert np.allclose(block.GetOutputPort("torque").Eval(context), torque)
+
+
+def test_the_torque_is_valid_from_initialisation(scara_model):
+    model, data = scara_model
+    block = GPInverseDynamicsFeedforward(model, period=1.0 / 512)
+    simulator = Simulator(block)
+    context = simulator.get_mutable_context()
+    x, a = np.concatenate([data.q[10], data.qd[10]]), data.qdd[10]
+    block.GetInputPort("desired_state").FixValue(context, x)
+    block.GetInputPort("desired_acceleration").FixValue(context, a)
+    assert block.GetOutputPort("valid").Eval(context)[0] == 0.0
+    simulator.Initialize()
+    assert np.allclose(block.GetOutputPort("torque").Eval(context), model.predict_torque(x, a))
+    assert block.GetOutputPort("valid").Eval(context)[0] == 1.0
 
 
 def test_port_names_match_the_docstring_block(scara_model, assert_ports_match_docstring):

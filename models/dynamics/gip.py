@@ -114,6 +114,13 @@ class GIPMean:
             variances = np.stack([linear.variances.detach().cpu().numpy() for _, linear in parts])
             self._linear = (columns, variances * (self._alpha @ X[:, columns]))  # (P, F)
 
+    @property
+    def multiply_adds(self) -> int:
+        """Multiply-adds of one query's products, P N Σ_f M_f: what no implementation of
+        per-output kernels can skip (the linear term's F P aside)."""
+        outputs = self._alpha.shape[0]
+        return outputs * sum(monomials.size for _, _, monomials, _ in self._groups)
+
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """The mean (P,) at one input row x (D,)."""
         product = self._alpha.copy()
