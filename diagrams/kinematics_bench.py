@@ -28,7 +28,7 @@ from robogp.diagrams.bench import BenchOptions, BenchReport
 from robogp.diagrams.kinematics_camera import UR10_WORKSPACE_CENTER, RenderedUR10, pose_errors
 from robogp.diagrams.montecarlo import Run, run_monte_carlo
 from robogp.models.kinematics import GPForwardKinematics, identify_structure, score_all_triplets
-from robogp.models.kinematics.control import ControllerConfig, solve_joint_positions
+from robogp.models.kinematics.control import ControllerConfig, nearest_samples, solve_from_starts
 from robogp.models.kinematics.poses import rotation_to_ypr, wrap_angle
 from robogp.models.kinematics.waypoints import train_test_joint_signals
 from robogp.models.robots import random_chain, ur10_camera_pose, ur10_marker_poses
@@ -44,7 +44,8 @@ class KinematicsBenchConfig:
     """Protocol: chains and samples; noise [m, rad] of the ideal camera; thresholds ξ_t [m],
     ξ_o [rad]; UR10 way-points (count, ± span [rad] about UR10_WORKSPACE_CENTER), D_tr and
     D_test sizes, prefixes of D_tr identified, FK training samples and the restarts of its
-    marginal-likelihood training, controller targets;
+    marginal-likelihood training, controller targets and the recorded samples nearest
+    each target that (2.24) also starts from (`solve_from_starts`; 0: the fixed start only);
     camera: "rendered" | "ideal" and the rendered image size [px]; camera_check_frames:
     random views for the MarkerCamera speed and error figures."""
 
@@ -63,6 +64,7 @@ class KinematicsBenchConfig:
     fk_restarts: int = 2
     fk_test: int = 2121
     targets: int = 5
+    controller_starts: int = 4
     camera: str = "rendered"
     camera_width: int = 1280
     camera_height: int = 960
@@ -258,13 +260,14 @@ def fk_and_control(config, structure, q, poses, q_test, test_poses, camera: UR10
     train_errors = np.linalg.norm(poses[train, last, :3, 3] - ur10_poses(q[train])[:, last, :3, 3], axis=1)
     fk_all = fk.condition_on(q[seen], poses[seen, last])
     q_targets = q_test[rng.choice(test_seen, config.targets, replace=False)]
-    first = control_errors(fk_all, q_targets, q[0], camera, last)
+    samples = (q[seen], poses[seen, last])
+    first = control_errors(fk_all, q_targets, q[0], camera, last, samples, config.controller_starts)
     reached = np.stack([row["q"] for row in first["runs"]])
     measured = camera.measure(reached)[:, last]
     added = np.isfinite(measured[:, 0, 0])
-    fk_more = fk_all.condition_on(np.vstack([q[seen], reached[added]]),
-                                  np.concatenate([poses[seen, last], measured[added]]))
-    second = control_errors(fk_more, q_targets, q[0], camera, last)
+    samples = (np.vstack([samples[0], reached[added]]), np.concatenate([samples[1], measured[added]]))
+    fk_more = fk_all.condition_on(*samples)
+    second = control_errors(fk_more, q_targets, q[0], camera, last, samples, config.controller_starts)
     return {"fk_rmse": _rmse(fk_errors[test_seen]), "fk_rmse_all_test": _rmse(fk_errors),
             "test_seen_samples": int(test_seen.size), "fk_train_s": fk_train_s,
             "fk_ideal_camera_rmse": _rmse(ideal_errors[test_seen]),
@@ -282,14 +285,17 @@ def pose_differences(X_hat: np.ndarray, X: np.ndarray) -> np.ndarray:
                            wrap_angle(rotation_to_ypr(X_hat[:, :3, :3]) - rotation_to_ypr(X[:, :3, :3]))], 1)
 
 
-def control_errors(fk, q_targets, q_start, camera: UR10Camera, last: int) -> dict:
-    """(2.24) from q_start to the pose of marker `last` at each target q; errors of the pose
-    the camera measures there (the true pose where the camera misses the tag) and true ones."""
+def control_errors(fk, q_targets, q_start, camera: UR10Camera, last: int, samples, starts: int) -> dict:
+    """(2.24) to the pose of marker `last` at each target q, from q_start and from the q of
+    the `starts` recorded samples (q (N, 6), poses (N, 4, 4)) nearest the target; errors of
+    the pose the camera measures there (the true pose where the camera misses the tag) and
+    true ones."""
     X_targets = ur10_poses(q_targets)[:, last]
     runs = []
     for X in X_targets:
-        q, e_p, iterations = solve_joint_positions(fk, q_start, X, CONTROLLER)
-        runs.append({"q": q, "e_p": e_p, "iterations": iterations})
+        candidates = np.vstack([q_start, nearest_samples(*samples, X, starts)])
+        q, e_p, iterations, start = solve_from_starts(fk, candidates, X, CONTROLLER)
+        runs.append({"q": q, "e_p": e_p, "iterations": iterations, "start": start})
     reached = np.stack([r["q"] for r in runs])
     true = ur10_poses(reached)[:, last]
     measured = camera.measure(reached)[:, last]
@@ -307,8 +313,8 @@ def _rmse(errors: np.ndarray) -> list[float]:
 
 
 def _summary(run: dict) -> dict:
-    return {"e_p": run["e_p"], "iterations": run["iterations"], "error": run["error"].tolist(),
-            "measured_by_camera": run["measured"]}
+    return {"e_p": run["e_p"], "iterations": run["iterations"], "start": run["start"],
+            "error": run["error"].tolist(), "measured_by_camera": run["measured"]}
 
 
 def confusion(rows: list[dict], config: KinematicsBenchConfig) -> dict:

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from robogp.models.kinematics import GPForwardKinematics, KinematicStructure, identify_structure
-from robogp.models.kinematics.control import ControllerConfig, kinematic_step, pose_vector_of, solve_joint_positions
+from robogp.models.kinematics.control import (ControllerConfig, kinematic_step, nearest_samples, pose_vector_of,
+                                             solve_from_starts, solve_joint_positions)
 from robogp.models.robots import random_chain
 
 SEED = 1                    # a chain with both joint types: R R P R R
@@ -63,6 +64,33 @@ def test_controller_reaches_a_nearby_pose_on_the_true_robot(model):
     q, error, _ = solve_joint_positions(fk, q_test[0], X_target, ControllerConfig(step=0.05, max_iterations=150))
     reached = chain.marker_poses(q[None])[0, last]
     assert np.linalg.norm(reached[:3, 3] - X_target[:3, 3]) < min(0.01, start_error / 5)
+
+
+def test_nearest_samples_rank_by_the_pose_error_and_skip_unseen_poses(model):
+    _, q_test, X_test, _, _ = model
+    X = X_test[:20].copy()
+    X[3, 0, 0] = np.nan                                   # marker unseen in sample 3
+    target = X_test[7].copy()
+    target[:3, 3] += [0.0, 0.0, 1e-4]
+    nearest = nearest_samples(q_test[:20], X, target, 4)
+    assert nearest.shape == (4, 5) and np.array_equal(nearest[0], q_test[7])
+    assert len(nearest_samples(q_test[:20], X, X_test[3], 20)) == 19
+    errors = [np.linalg.norm(pose_vector_of(target) - pose_vector_of(X_test[np.flatnonzero(
+        (q_test[:20] == row).all(1))[0]])) for row in nearest]
+    assert errors == sorted(errors)
+    with pytest.raises(ValueError, match="poses"):
+        nearest_samples(q_test[:20], X[:19], target, 4)
+
+
+def test_solving_from_several_starts_keeps_the_lowest_pose_error(model):
+    fk, q_test, X_test, _, _ = model
+    far = q_test[0] + 0.9
+    config = ControllerConfig(step=0.05, max_iterations=20)
+    alone = solve_joint_positions(fk, far, X_test[5], config)
+    q, error, _, index = solve_from_starts(fk, np.stack([far, q_test[5] + 0.01]), X_test[5], config)
+    assert index == 1 and error < alone[1] and error < 0.01
+    with pytest.raises(ValueError, match="starts"):
+        solve_from_starts(fk, np.zeros((0, 5)), X_test[5], config)
 
 
 def test_fk_save_and_load_give_the_same_predictions(model, tmp_path):

@@ -9,6 +9,12 @@ that no joint moves more than ν [rad or m] an update; (2.24) mixes metres and r
 one norm and crawls along its valleys (on the UR10 demo it stalled at e_p ≈ 0.1 after 30
 steps), the least-squares step reaches the target's basin at ν per update and then
 converges quadratically.
+
+(2.24) from a fixed start can settle in a local minimum of e_p (the thesis names them as
+a limit of the controller). `solve_from_starts` runs it from the start and from the
+configurations of the recorded samples whose poses lie nearest the target
+(`nearest_samples`), and keeps the lowest e_p: the data the model was learned from are
+initial guesses to hand.
 """
 
 from __future__ import annotations
@@ -107,3 +113,31 @@ def solve_joint_positions(fk, q_start, X_target, config: ControllerConfig = Cont
         else:
             q, error, gradient = candidate, candidate_error, candidate_gradient
     return q, error, config.max_iterations
+
+
+def nearest_samples(q_samples, X_samples, X_target, count: int) -> np.ndarray:
+    """The `count` rows of q_samples (N, J) whose poses X_samples (N, 4, 4) are nearest the
+    pose X_target (4, 4) in the norm of e_p [m, rad], nearest first (N' ≤ count, J);
+    samples with a non-finite pose (unseen markers) are skipped."""
+    q_samples, X_samples = np.asarray(q_samples, dtype=np.float64), np.asarray(X_samples, dtype=np.float64)
+    if q_samples.ndim != 2 or X_samples.shape != (q_samples.shape[0], 4, 4):
+        raise ValueError(f"samples: expected q (N, J) and poses (N, 4, 4), got {q_samples.shape} "
+                         f"and {X_samples.shape}")
+    target = pose_vector_of(X_target)
+    seen = np.flatnonzero(np.isfinite(X_samples).all(axis=(1, 2)))
+    vectors = np.stack([pose_vector_of(X) for X in X_samples[seen]]) if seen.size else np.zeros((0, 6))
+    difference = target - vectors
+    difference[:, 3:] = np.remainder(difference[:, 3:] + np.pi, 2 * np.pi) - np.pi
+    order = np.argsort(np.linalg.norm(difference, axis=1), kind="stable")[:count]
+    return q_samples[seen[order]]
+
+
+def solve_from_starts(fk, starts, X_target, config: ControllerConfig = ControllerConfig()):
+    """`solve_joint_positions` from each row of starts (S, J); the result of lowest e_p,
+    the first on ties: (q (J,), e_p, iterations, index of its start)."""
+    starts = np.atleast_2d(np.asarray(starts, dtype=np.float64))
+    if starts.shape[0] == 0:
+        raise ValueError("starts: expected at least one configuration, got none")
+    results = [solve_joint_positions(fk, start, X_target, config) for start in starts]
+    best = min(range(len(results)), key=lambda index: results[index][1])
+    return (*results[best], best)
