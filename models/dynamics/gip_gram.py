@@ -9,7 +9,9 @@ N × N' arrays. Autograd through that chain keeps every factor and partial produ
 allocates two arrays a product in backward; `_InnerProductChain` evaluates K by blocks of
 rows (the factors of a block stay in cache) and keeps nothing of size N × N': backward
 recomputes each block's factors, their prefixes Π_{g<f} k_g, and walks back with a
-running G ∘ Π_{g>f} k_g, so ∂/∂v_f = Σ_i Φ_if ∘ ((G ∘ Π_{g≠f} k_g) Φ'_f)_i.
+running G ∘ Π_{g>f} k_g, so ∂/∂v_f = Σ_i Φ_if ∘ ((G ∘ Π_{g≠f} k_g) Φ'_f)_i. The training
+Gram K(X, X) is symmetric: both passes then visit only the blocks on and below the
+diagonal, about half the work.
 """
 
 from __future__ import annotations
@@ -51,8 +53,9 @@ def _blocks(shape, symmetric: bool):
         yield slice(start, stop), (stop if symmetric else shape[1])
 
 
-def _scratch(like: torch.Tensor, shape) -> list:
-    """A buffer of `_block_rows` × N' entries, viewed contiguously at any block's shape."""
+def _scratch(like: torch.Tensor, shape):
+    """A buffer of `_block_rows` × N' entries: a function (rows, width) → a contiguous
+    view of that shape."""
     flat = like.new_empty(_block_rows(shape) * shape[1])
     return lambda rows, width: flat[:rows * width].view(rows, width)
 

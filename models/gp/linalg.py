@@ -151,7 +151,7 @@ class _GaussianNegativeLogLikelihood(torch.autograd.Function):
         grad_gram = grad_noise = grad_residual = None
         if ctx.needs_input_grad[0] or ctx.needs_input_grad[1]:
             grad_gram = cholesky_inverse(factor)                                # K⁻¹
-            for inverse, weights in zip(grad_gram.view(-1, *grad_gram.shape[-2:]), alpha.view(-1, n)):
+            for inverse, weights in zip(grad_gram.view(-1, n, n), alpha.reshape(-1, n)):
                 inverse.addr_(weights, weights, alpha=-1.0)                      # − α αᵀ, in place
             grad_gram.mul_(0.5 * grad_output)
             if ctx.needs_input_grad[1]:
