@@ -25,21 +25,30 @@ class NotPositiveDefiniteError(ValueError):
     """The Gram matrix stayed non positive definite after the largest jitter."""
 
 
-def robust_cholesky(matrix: torch.Tensor) -> tuple[torch.Tensor, float]:
-    """L with L Lᵀ = matrix + jitter·I, for (..., N, N); returns (L, relative jitter used).
+def robust_cholesky(matrix: torch.Tensor, diagonal: torch.Tensor | None = None) -> tuple[torch.Tensor, float]:
+    """L with L Lᵀ = matrix + diag(diagonal) + jitter·I, for matrix (..., N, N) and diagonal
+    broadcast to (..., N) (None: nothing added); returns (L, relative jitter used). The
+    matrix is left as it was; each attempt factorises one copy of it in place.
 
     Tries no jitter first, then JITTER_START·mean(diag), growing ×10 up to JITTER_MAX;
     raises NotPositiveDefiniteError past that.
     """
-    factor, info = cholesky_ex(matrix)
+    def shifted(extra) -> torch.Tensor:
+        work = matrix.contiguous().clone()
+        if diagonal is not None:
+            work.diagonal(dim1=-2, dim2=-1).add_(diagonal)
+        if extra is not None:
+            work.diagonal(dim1=-2, dim2=-1).add_(extra[..., None])
+        return work
+
+    factor, info = _factorise(shifted(None))
     if not info.any():
         return factor, 0.0
-    scale = matrix.diagonal(dim1=-2, dim2=-1).mean(-1).abs().clamp_min(1e-300)
-    identity = torch.eye(matrix.shape[-1], dtype=matrix.dtype, device=matrix.device)
+    diagonal_values = matrix.diagonal(dim1=-2, dim2=-1) + (0.0 if diagonal is None else diagonal)
+    scale = diagonal_values.mean(-1).abs().clamp_min(1e-300)
     jitter = JITTER_START
     while jitter <= JITTER_MAX:
-        shifted = matrix + (jitter * scale)[..., None, None] * identity
-        factor, info = cholesky_ex(shifted)
+        factor, info = _factorise(shifted(jitter * scale))
         if not info.any():
             return factor, jitter
         jitter *= JITTER_GROWTH
@@ -75,15 +84,20 @@ def _square_matrices(tensor: torch.Tensor):
 def cholesky_ex(matrix: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """`torch.linalg.cholesky_ex`: (L lower with zeros above, info (...,) nonzero where
     not positive definite) for matrix (..., N, N), reading its lower triangle."""
-    if not _uses_lapack(matrix):
-        return torch.linalg.cholesky_ex(matrix)
-    factor = matrix.contiguous().clone()
-    info = torch.zeros(factor.shape[:-2], dtype=torch.int32).reshape(-1)
+    return _factorise(matrix.contiguous().clone()) if _uses_lapack(matrix) else torch.linalg.cholesky_ex(matrix)
+
+
+def _factorise(work: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """`cholesky_ex` of a contiguous matrix (..., N, N) the caller gives up: on the LAPACK
+    path the factor overwrites it."""
+    if not _uses_lapack(work):
+        return torch.linalg.cholesky_ex(work)
+    info = torch.zeros(work.shape[:-2], dtype=torch.int32).reshape(-1)
     with _lapack_threads():
-        for b, upper in enumerate(_square_matrices(factor)):      # Lᵀ of the lower triangle
+        for b, upper in enumerate(_square_matrices(work)):        # Lᵀ of the lower triangle
             potrf = lapack.get_lapack_funcs("potrf", (upper,))
             _, info[b] = potrf(upper, lower=0, overwrite_a=1, clean=1)
-    return factor, info.reshape(factor.shape[:-2])
+    return work, info.reshape(work.shape[:-2])
 
 
 def cholesky_inverse(factor: torch.Tensor) -> torch.Tensor:
@@ -133,11 +147,7 @@ class _GaussianNegativeLogLikelihood(torch.autograd.Function):
 
     @staticmethod
     def forward(ctx, gram, noise_var, residual):
-        matrix = gram.clone()
-        if noise_var is not None:
-            matrix.diagonal(dim1=-2, dim2=-1).add_(noise_var[:, None])
-        factor, _ = robust_cholesky(matrix)
-        del matrix
+        factor, _ = robust_cholesky(gram, None if noise_var is None else noise_var[:, None])
         alpha = cholesky_solve(factor, residual)
         ctx.save_for_backward(factor, alpha)
         n = gram.shape[-1]
