@@ -264,3 +264,16 @@ def test_lapack_cholesky_and_inverse_equal_torchs(dtype):
         assert torch.equal(inverse, inverse.T)
         assert torch.allclose(inverse, expected, rtol=0, atol=tolerance * float(expected.abs().max()))
     assert torch.equal(lower, gram.tril())                # the input is left as it was
+
+
+def test_torch_threads_limits_torch_and_the_blas_of_numpy_and_scipy_then_restores_them():
+    from threadpoolctl import threadpool_info
+
+    from robogp.models.arrays import torch_threads
+
+    blas = lambda: [pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas"]
+    before_torch, before_blas = torch.get_num_threads(), blas()
+    assert before_blas                                    # numpy's and scipy's BLAS are loaded
+    with torch_threads(1):
+        assert torch.get_num_threads() == 1 and set(blas()) == {1}
+    assert torch.get_num_threads() == before_torch and blas() == before_blas
