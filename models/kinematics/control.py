@@ -125,7 +125,7 @@ def nearest_samples(q_samples, X_samples, X_target, count: int) -> np.ndarray:
                          f"and {X_samples.shape}")
     target = pose_vector_of(X_target)
     seen = np.flatnonzero(np.isfinite(X_samples).all(axis=(1, 2)))
-    vectors = np.stack([pose_vector_of(X) for X in X_samples[seen]]) if seen.size else np.zeros((0, 6))
+    vectors = np.concatenate([X_samples[seen, :3, 3], rotation_to_ypr(X_samples[seen, :3, :3])], axis=1)
     difference = target - vectors
     difference[:, 3:] = np.remainder(difference[:, 3:] + np.pi, 2 * np.pi) - np.pi
     order = np.argsort(np.linalg.norm(difference, axis=1), kind="stable")[:count]
