@@ -85,19 +85,20 @@ def _chain_weight_gradients(left, right, weights, grad, symmetric=False) -> list
     count = len(left)
     scaled = [a * v for a, v in zip(left, weights)]
     grads = [torch.zeros_like(v) for v in weights]
-    buffers = [_scratch(grad, grad.shape) for _ in range(2 * count + 1)]
+    factors = [_scratch(grad, grad.shape) for _ in range(count)]
+    prefixes = [_scratch(grad, grad.shape) for _ in range(count - 2)]          # Π_{g≤f} k_g, 0 < f < F−1
+    carries, others_buffer = _scratch(grad, grad.shape), _scratch(grad, grad.shape)
     for rows, width in _blocks(grad.shape, symmetric):
         size = rows.stop - rows.start
-        factors, prefixes = buffers[:count], buffers[count:2 * count - 1]          # Π_{g≤f} k_g
         k = [torch.matmul(a[rows], b[:width].T, out=buffer(size, width))
              for a, b, buffer in zip(scaled, right, factors)]
         prefix = [k[0]]
         for f in range(1, count - 1):
-            prefix.append(torch.mul(prefix[-1], k[f], out=prefixes[f](size, width)))
-        carry = buffers[-2](size, width).copy_(grad[rows, :width])               # G ∘ Π_{g>f} k_g
+            prefix.append(torch.mul(prefix[-1], k[f], out=prefixes[f - 1](size, width)))
+        carry = carries(size, width).copy_(grad[rows, :width])                  # G ∘ Π_{g>f} k_g
         if symmetric:                                # the strip copied first: 2.5× faster than .T alone
             carry[:, :rows.start] += grad[:rows.start, rows].contiguous().T
-        others = buffers[-1](size, width)
+        others = others_buffer(size, width)
         for f in reversed(range(count)):
             product = torch.mul(prefix[f - 1], carry, out=others) if f > 0 else carry
             grads[f] += ((product @ right[f][:width]) * left[f][rows]).sum(0)
