@@ -6,7 +6,8 @@ test samples (one every 50 ms) of 200-sinusoid trajectories kept inside the join
 torque noise σ = 0.01 N·m; FE, PP and SP use
 the nominal regressor; nMSE per joint for FE, PP, SP, GIP, RBF, NN. Data efficiency
 (Fig. 3.3): nominal SCARA, 4000 + 4000 samples, GMSE against the training size for NN,
-PP, RBF, GIP. UR10 (with friction): 20-sinusoid exploration about UR10_Q_REF for
+PP, RBF, GIP, each size spread evenly over the 200 s record ("efficiency") and, apart,
+its first samples ("efficiency_prefix": 250 span 12.5 s, so the test extrapolates). UR10 (with friction): 20-sinusoid exploration about UR10_Q_REF for
 training (the GPs on an evenly downsampled subset), another seed's plus the 30 cm circle
 for the test — random reaching through position IK ("waypoints", the wrist turned at
 each point) visits several IK branches, so that 160 points leave the test configurations
@@ -141,19 +142,36 @@ def scara_run(seed: int, config: dict) -> dict:
     return result
 
 
-def efficiency_run(seed: int, config: dict) -> dict:
-    """GMSE against the training size on the nominal SCARA (no model bias)."""
+def training_rows(size: int, recorded: int, subset: str) -> np.ndarray:
+    """Indices of `size` of `recorded` samples: evenly spaced over the whole record
+    ("stride") or the first `size` ("prefix")."""
+    if subset == "stride":
+        return np.linspace(0, recorded - 1, size).round().astype(int)
+    if subset == "prefix":
+        return np.arange(size)
+    raise ValueError(f"subset: expected 'stride' or 'prefix', got {subset!r}")
+
+
+def efficiency_run(seed: int, config: dict, subset: str = "stride") -> dict:
+    """GMSE against the training size on the nominal SCARA (no model bias), each size's
+    samples taken from one record by `training_rows(size, largest size, subset)`."""
     cfg = InverseDynamicsBenchConfig(**config)
     largest = max(cfg.efficiency_sizes)
     train = _scara_data(cfg, largest, 2 * seed, None)
     test = _scara_data(cfg, cfg.efficiency_test, 2 * seed + 1, None)
     curves = {}
     for size in cfg.efficiency_sizes:
-        rows = slice(0, size)
+        rows = training_rows(size, largest, subset)
         for name, estimator in _scara_estimators(cfg, seed, ("NN", "PP", "RBF", "GIP")).items():
             estimator.fit(*_xyz(train, rows), train.tau[rows])
             curves.setdefault(name, []).append(gmse(test.tau, estimator.predict(*_xyz(test))))
-    return {"sizes": list(cfg.efficiency_sizes), "gmse": curves}
+    return {"sizes": list(cfg.efficiency_sizes), "subset": subset, "gmse": curves}
+
+
+def efficiency_prefix_run(seed: int, config: dict) -> dict:
+    """`efficiency_run` on the first samples of the record: fewer samples span less of
+    the joint space, so the small sizes measure extrapolation as much as efficiency."""
+    return efficiency_run(seed, config, subset="prefix")
 
 
 def _ur10_data(cfg: InverseDynamicsBenchConfig, samples: int, seed: int, circle: bool) -> Dataset:
@@ -229,10 +247,9 @@ def loop_friction_run(seed: int, config: dict) -> dict:
 
 def speed(cfg: InverseDynamicsBenchConfig, repeats: int = 200) -> dict:
     """One-thread timings of GIP at N = timing_samples (random UR10-like inputs), and two
-    yardsticks of the machine: one plain numpy (6, 28) × (28, N) float64 product, the
-    largest of a prediction's products (it reads the q̈, q̇_v monomials once), and the
-    prediction's floor: its multiply-adds (`GIPMean.multiply_adds`) at the rate of a
-    512 × 512 matrix product."""
+    yardsticks of the machine: one plain numpy (6, 28) × (28, N) float64 product (the
+    q̈, q̇_v factor of a prediction done by BLAS), and the prediction's floor: its
+    multiply-adds (`GIPMean.multiply_adds`) at the rate of a 512 × 512 matrix product."""
     with torch_threads(1):
         rng = np.random.default_rng(cfg.seed)
         n, count = 6, cfg.timing_samples
@@ -274,12 +291,12 @@ def planned_runs(cfg: InverseDynamicsBenchConfig, runs: int | None) -> list[Run]
     scara = [Run(f"scara_seed{k:03d}", {"kind": "scara", "seed": k, "config": config})
              for k in range(runs or cfg.scara_runs)]
     single = [Run(f"{kind}_seed000", {"kind": kind, "seed": 0, "config": config})
-              for kind in ("efficiency", "ur10", "loop", "loop_friction")]
+              for kind in ("efficiency", "efficiency_prefix", "ur10", "loop", "loop_friction")]
     return scara[:1] + single + scara[1:]
 
 
-RUNNERS = {"scara": scara_run, "efficiency": efficiency_run, "ur10": ur10_run, "loop": loop_run,
-           "loop_friction": loop_friction_run}
+RUNNERS = {"scara": scara_run, "efficiency": efficiency_run, "efficiency_prefix": efficiency_prefix_run,
+           "ur10": ur10_run, "loop": loop_run, "loop_friction": loop_friction_run}
 
 
 def _run(kind: str, seed: int, config: dict) -> dict:
@@ -298,7 +315,8 @@ def run(options: BenchOptions) -> BenchReport:
     figures = [plot_nmse_boxes(metrics["scara"]["nmse"], out / "inverse_dynamics_scara_nmse.png")]
     if metrics.get("efficiency"):
         figures.append(plot_gmse_curve(metrics["efficiency"]["sizes"], metrics["efficiency"]["gmse"],
-                                       out / "inverse_dynamics_gmse.png"))
+                                       out / "inverse_dynamics_gmse.png",
+                                       prefix=metrics.get("efficiency_prefix", {}).get("gmse")))
     if metrics.get("ur10"):
         figures.append(plot_joint_nmse_bars(metrics["ur10"]["nmse"], out / "inverse_dynamics_ur10_nmse.png"))
     head = {**headline(metrics, cfg), "workers": options.workers}
@@ -350,20 +368,27 @@ def headline(metrics: dict, cfg: InverseDynamicsBenchConfig) -> dict:
     head["loop_friction_pd_over_gip_pd"] = head["loop_friction_rmse_pd"] / head["loop_friction_rmse_gip_pd"]
     head["loop_friction_gip_pd_over_true_id"] = (head["loop_friction_rmse_gip_pd"]
                                                  / head["loop_friction_rmse_true_id"])
-    efficiency = metrics.get("efficiency", {}).get("gmse", {})
-    for name, values in efficiency.items():
-        head[f"efficiency_{name.lower()}_gmse_n{metrics['efficiency']['sizes'][-1]}"] = values[-1]
-    if efficiency:
-        gip, pp = np.asarray(efficiency["GIP"]), np.asarray(efficiency["PP"])
-        below = (gip < np.asarray(efficiency["RBF"])) & (gip < np.asarray(efficiency["NN"]))
-        head["efficiency_gip_below_rbf_nn_sizes"] = int(below.sum())
-        head["efficiency_sizes"] = len(gip)
-        head["efficiency_gip_over_pp_max"] = float((gip / pp).max())
-        head["efficiency_gip_over_pp_largest"] = float(gip[-1] / pp[-1])
+    for kind in ("efficiency", "efficiency_prefix"):
+        if metrics.get(kind):
+            head.update(_efficiency_headline(kind, metrics[kind]))
     head["gip_predict_us_median"] = metrics["speed"]["predict_us_median"]
     head[f"gip_nlml_grad_s_n{metrics['speed']['samples']}"] = metrics["speed"]["nlml_grad_s_median"]
     head["reference_product_us_median"] = metrics["speed"]["reference_product_us_median"]
     head["gip_predict_floor_us"] = metrics["speed"]["predict_floor_us"]
     head["gemm_gflops"] = metrics["speed"]["gemm_gflops"]
     head["runs_failed"] = len(metrics["failed"])
+    return head
+
+
+def _efficiency_headline(kind: str, efficiency: dict) -> dict:
+    """The GMSE at the largest size per estimator, the sizes where GIP is below both RBF
+    and NN, GIP / PP at its worst size and at the largest, keys prefixed by `kind`."""
+    curves = {name: np.asarray(values) for name, values in efficiency["gmse"].items()}
+    head = {f"{kind}_{name.lower()}_gmse_n{efficiency['sizes'][-1]}": float(values[-1])
+            for name, values in curves.items()}
+    gip, pp = curves["GIP"], curves["PP"]
+    head[f"{kind}_gip_below_rbf_nn_sizes"] = int(((gip < curves["RBF"]) & (gip < curves["NN"])).sum())
+    head[f"{kind}_sizes"] = len(gip)
+    head[f"{kind}_gip_over_pp_max"] = float((gip / pp).max())
+    head[f"{kind}_gip_over_pp_largest"] = float(gip[-1] / pp[-1])
     return head

@@ -30,11 +30,16 @@ def plot_nmse_boxes(nmse: dict[str, list[list[float]]], path: Path) -> Path:
     return path
 
 
-def plot_gmse_curve(sizes: list[int], gmse: dict[str, list[float]], path: Path) -> Path:
-    """GMSE on the test set against the number of training samples (Fig. 3.3)."""
+def plot_gmse_curve(sizes: list[int], gmse: dict[str, list[float]], path: Path,
+                    prefix: dict[str, list[float]] | None = None) -> Path:
+    """GMSE on the test set against the number of training samples (Fig. 3.3); `prefix`,
+    the same estimators trained on the record's first samples, dashed in the same colours."""
     figure, axis = plt.subplots(figsize=(4.8, 3.6))
     for name, values in gmse.items():
-        axis.plot(sizes, values, marker="o", label=name)
+        line, = axis.plot(sizes, values, marker="o", label=name)
+        if prefix and name in prefix:
+            axis.plot(sizes, prefix[name], linestyle="--", marker=".", color=line.get_color(),
+                      label=f"{name}, first samples")
     axis.set_xscale("log")
     axis.set_yscale("log")
     axis.set_xlabel("training samples")
