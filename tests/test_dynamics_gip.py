@@ -12,7 +12,7 @@ from robogp.models.gp import ExactGP
 from robogp.models.dynamics import GIPInverseDynamics
 from robogp.models.dynamics import gip_gram
 from robogp.models.dynamics.gip_gram import GIPProduct
-from robogp.models.kernels import RBF, Linear, Product
+from robogp.models.kernels import MPK, RBF, Linear, Product
 from robogp.models.kernels.base import kernel_from_spec
 
 SCARA_TYPES = ("revolute", "revolute", "prismatic", "revolute")
@@ -117,6 +117,17 @@ def test_fast_mean_equals_the_gp_posterior_mean(friction):
     answered = np.stack([mean(row) for row in queries])
     assert np.abs(expected).max() > 1e-2
     assert np.allclose(answered, expected, rtol=1e-10, atol=1e-12)
+
+
+def test_fast_mean_equals_the_gp_mean_for_factors_of_any_degree_and_width():
+    x = torch.as_tensor(np.random.default_rng(10).normal(size=(1500, 9)))   # two blocks of rows
+    kernel = Product(MPK(3, 2, 0.5, inhomogeneous=True, active=[0, 1, 2]),
+                     MPK(1, 1, 0.5, inhomogeneous=True, active=[3]),
+                     MPK(5, 3, 0.5, inhomogeneous=True, active=[4, 5, 6, 7, 8]))
+    gp = _random_gp(kernel, x, outputs=2)
+    queries = x[:4].numpy() - 0.2
+    expected = gp.predict(torch.as_tensor(queries), return_var=False).numpy()
+    assert np.allclose(np.stack([GIPMean(gp)(row) for row in queries]), expected, rtol=1e-10, atol=1e-12)
 
 
 def test_fast_mean_refuses_a_kernel_that_is_not_gip():

@@ -3,8 +3,8 @@ and the estimators GIP, RBF, PP, SP, FE and NN behind one fit/predict interface.
 
 from robogp.models.dynamics.base import InverseDynamicsEstimator, gmse, nmse
 from robogp.models.dynamics.baselines import FEInverseDynamics, NNInverseDynamics
-from robogp.models.dynamics.gip import (GIPMean, gip_feature_count, gip_features, gip_kernel,
-                                        velocity_products)
+from robogp.models.dynamics.gip import gip_feature_count, gip_features, gip_kernel, velocity_products
+from robogp.models.dynamics.gip_mean import GIPMean
 from robogp.models.dynamics.gp_estimators import (GIPInverseDynamics, GPInverseDynamics,
                                                   PPInverseDynamics, RBFInverseDynamics,
                                                   SPInverseDynamics, load_gp_estimator)

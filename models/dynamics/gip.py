@@ -17,8 +17,7 @@ import torch
 
 from robogp.models.arrays import DEFAULT_DTYPE
 from robogp.models.dynamics.gip_gram import GIPProduct
-from robogp.models.gp import ExactGP
-from robogp.models.kernels import MPK, Kernel, Linear, Product, Sum
+from robogp.models.kernels import MPK, Kernel
 
 JOINT_TYPES = ("revolute", "prismatic")
 
@@ -84,96 +83,3 @@ def gip_feature_count(joint_types: Sequence[str]) -> int:
     types = check_joint_types(joint_types)
     n = len(types)
     return n + sum(kind == "revolute" for kind in types) + n * (n + 1) // 2 + n
-
-
-class GIPMean:
-    """The posterior mean Σ_n α_n k(x, x_n) of a fitted zero-mean ExactGP with a GIP
-    kernel (`gip_kernel`, optionally plus a `Linear` term on other columns), for one
-    query at a time in numpy, with no autograd.
-
-    A factor of degree p on columns c is Π_s (w_s · [1, x_c] ⊙ [1, x_n,c]); expanded, it
-    is linear in the monomials of degree ≤ p of [1, x_n,c] (6 for a revolute joint, 3
-    for a prismatic one, 1 + width for q̈, q̇_v), whose values at the training rows are
-    precomputed, so a query is a few small coefficient products per factor group, then
-    a matrix product (P, M) × (M, N) and an in-place product of (P, N) arrays per
-    factor: O(N P Σ_f M_f). The linear term's weights Σ_f Φ_fᵀ α are precomputed: O(F P).
-    """
-
-    def __init__(self, gp: ExactGP):
-        parts = [_gip_parts(kernel) for kernel in gp.kernels_]                   # one per output
-        X = gp.X_.detach().cpu().numpy()
-        self._alpha = np.ascontiguousarray(gp.alpha_.detach().cpu().numpy())      # (P, N)
-        groups: dict[tuple[int, int], list[int]] = {}
-        for f, factor in enumerate(parts[0][0].kernels):
-            groups.setdefault((factor.degree, len(factor.active)), []).append(f)
-        self._groups = [_factor_group([[product.kernels[f] for product, _ in parts] for f in members], X)
-                        for members in groups.values()]
-        self._linear = None
-        if parts[0][1] is not None:
-            columns = list(parts[0][1].active)
-            variances = np.stack([linear.variances.detach().cpu().numpy() for _, linear in parts])
-            self._linear = (columns, variances * (self._alpha @ X[:, columns]))  # (P, F)
-
-    @property
-    def multiply_adds(self) -> int:
-        """Multiply-adds of one query's products, P N Σ_f M_f: what no implementation of
-        per-output kernels can skip (the linear term's F P aside)."""
-        outputs = self._alpha.shape[0]
-        return outputs * sum(monomials.size for _, _, monomials, _ in self._groups)
-
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        """The mean (P,) at one input row x (D,)."""
-        product = self._alpha.copy()
-        for columns, symmetrise, monomials, weights in self._groups:
-            count, _, outputs, width = weights.shape
-            inputs = np.empty((count, width))
-            inputs[:, 0] = 1.0
-            inputs[:, 1:] = x[columns]
-            scaled = weights * inputs[:, None, None, :]                          # (F, p, P, d+1)
-            if symmetrise is None:
-                coefficients = scaled[:, 0]
-            else:                                  # (a·z)(b·z) on the monomials z_k z_l, k ≤ l
-                outer = scaled[:, 0, :, :, None] * scaled[:, 1, :, None, :]
-                coefficients = outer.reshape(count, outputs, width * width) @ symmetrise
-            for f in range(count):
-                product *= coefficients[f] @ monomials[f]                        # (P, N)
-        mean = product.sum(axis=1)
-        if self._linear is not None:
-            columns, weights = self._linear
-            mean += weights @ x[columns]
-        return mean
-
-
-def _gip_parts(kernel: Kernel) -> tuple[Product, Linear | None]:
-    """The GIP product and the optional additive Linear term of a GIP estimator's kernel."""
-    if isinstance(kernel, Product):
-        return kernel, None
-    if isinstance(kernel, Sum) and len(kernel.kernels) == 2 and isinstance(kernel.kernels[0], Product) \
-            and isinstance(kernel.kernels[1], Linear) and kernel.kernels[1].feature_map is None:
-        return kernel.kernels[0], kernel.kernels[1]
-    raise ValueError(f"GIPMean: expected a GIP Product of MPKs, optionally + a Linear kernel, "
-                     f"got {type(kernel).__name__}")
-
-
-def _factor_group(factors: list[list[MPK]], X: np.ndarray):
-    """Columns (F, d), the symmetrising matrix ((d+1)², M) that sums the products of
-    coefficients onto the monomials of degree 2 (None for degree 1), training monomials
-    (F, M, N) and weights (F, p, P, d + 1) of F factors of one degree and width, each
-    given as its P per-output copies."""
-    degree, width = factors[0][0].degree, len(factors[0][0].active) + 1
-    if degree not in (1, 2) or not factors[0][0].inhomogeneous:
-        raise ValueError(f"GIPMean: expected inhomogeneous MPKs of degree 1 or 2, got degree "
-                         f"{degree}, inhomogeneous={factors[0][0].inhomogeneous}")
-    columns = np.array([list(copies[0].active) for copies in factors])
-    inputs = np.concatenate([np.ones((len(factors), X.shape[0], 1)),
-                             X[:, columns].transpose(1, 0, 2)], axis=2)          # (F, N, d+1)
-    weights = np.stack([np.stack([k.factor_weights.detach().cpu().numpy() for k in copies], axis=1)
-                        for copies in factors])
-    if degree == 1:
-        return columns, None, np.ascontiguousarray(inputs.transpose(0, 2, 1)), weights
-    rows, cols = np.triu_indices(width)
-    symmetrise = np.zeros((width * width, rows.size))
-    symmetrise[rows * width + cols, np.arange(rows.size)] = 1.0
-    symmetrise[cols * width + rows, np.arange(rows.size)] = 1.0
-    monomials = inputs[..., rows] * inputs[..., cols]
-    return columns, symmetrise, np.ascontiguousarray(monomials.transpose(0, 2, 1)), weights

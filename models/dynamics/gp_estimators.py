@@ -25,8 +25,8 @@ import torch
 
 from robogp.models.arrays import even_subset
 from robogp.models.dynamics.base import InverseDynamicsEstimator
-from robogp.models.dynamics.gip import (GIPMean, check_joint_types, gip_feature_count,
-                                        gip_features, gip_kernel)
+from robogp.models.dynamics.gip import check_joint_types, gip_feature_count, gip_features, gip_kernel
+from robogp.models.dynamics.gip_mean import GIPMean
 from robogp.models.dynamics.joint_terms import VELOCITY_SCALE, friction_features, regressor_matrix
 from robogp.models.dynamics.regressor import RigidBodyRegressor
 from robogp.models.gp import ExactGP
@@ -155,7 +155,7 @@ class GIPInverseDynamics(GPInverseDynamics):
 
     def predict_torque(self, x, a) -> np.ndarray:
         """The torque (n,) at one sample, x = [q, q̇] (2n,), a = q̈ (n,), by the numpy
-        posterior mean (`GIPMean`, no torch); equals `predict` on that row."""
+        posterior mean (`GIPMean`, compiled, no torch); equals `predict` on that row."""
         n = self.num_joints
         x, a = np.asarray(x, dtype=np.float64), np.asarray(a, dtype=np.float64)
         if not getattr(self, "fitted_", False) or x.shape != (2 * n,) or a.shape != (n,) \
