@@ -245,11 +245,13 @@ def loop_friction_run(seed: int, config: dict) -> dict:
     return loop_run(seed, config, friction=True)
 
 
-def speed(cfg: InverseDynamicsBenchConfig, repeats: int = 200) -> dict:
+def speed(cfg: InverseDynamicsBenchConfig, rounds: int = 20, repeats: int = 10) -> dict:
     """One-thread timings of GIP at N = timing_samples (random UR10-like inputs), and two
     yardsticks of the machine: one plain numpy (6, 28) × (28, N) float64 product (the
     q̈, q̇_v factor of a prediction done by BLAS), and the prediction's floor: its
-    multiply-adds (`GIPMean.multiply_adds`) at the rate of a 512 × 512 matrix product."""
+    multiply-adds (`GIPMean.multiply_adds`) at the rate of a 512 × 512 matrix product.
+    The prediction and the yardsticks take turns, `repeats` each in every one of `rounds`,
+    so that a busy spell of a shared machine weighs on them alike."""
     with torch_threads(1):
         rng = np.random.default_rng(cfg.seed)
         n, count = 6, cfg.timing_samples
@@ -257,7 +259,14 @@ def speed(cfg: InverseDynamicsBenchConfig, repeats: int = 200) -> dict:
         tau = rng.normal(size=(count, n))
         model = GIPInverseDynamics(["revolute"] * n, max_iter=1, train_samples=50).fit(q, qd, qdd, tau)
         x, a = np.concatenate([q[0], qd[0]]), qdd[0]
-        predict = [_seconds(lambda: model.predict_torque(x, a)) for _ in range(repeats)]
+        weights, monomials = rng.normal(size=(n, 28)), rng.normal(size=(28, count))
+        square = rng.normal(size=(2, 512, 512))
+        timed = {"predict": lambda: model.predict_torque(x, a), "product": lambda: weights @ monomials,
+                 "gemm": lambda: square[0] @ square[1]}
+        seconds = {name: [] for name in timed}
+        for _ in range(rounds):
+            for name, fn in timed.items():
+                seconds[name] += [_seconds(fn) for _ in range(repeats)]
         gp = model.gps_[0]
         features = torch.as_tensor(gip_features(q, qd, qdd, model.joint_types))
         single = ExactGP(gp.kernels_[0], noise_std=0.1).fit(features, torch.as_tensor(tau[:, 0]),
@@ -269,13 +278,10 @@ def speed(cfg: InverseDynamicsBenchConfig, repeats: int = 200) -> dict:
             single.negative_log_marginal_likelihood().backward()
 
         gradient = [_seconds(nlml_gradient) for _ in range(3)]
-        weights, monomials = rng.normal(size=(n, 28)), rng.normal(size=(28, count))
-        product = [_seconds(lambda: weights @ monomials) for _ in range(repeats)]
-        square = rng.normal(size=(2, 512, 512))
-        gemm_flops = 2 * 512 ** 3 / min(_seconds(lambda: square[0] @ square[1]) for _ in range(20))
-    return {"samples": count, "predict_us_median": 1e6 * float(np.median(predict)),
+    gemm_flops = 2 * 512 ** 3 / min(seconds["gemm"])
+    return {"samples": count, "predict_us_median": 1e6 * float(np.median(seconds["predict"])),
             "nlml_grad_s_median": float(np.median(gradient)),
-            "reference_product_us_median": 1e6 * float(np.median(product)),
+            "reference_product_us_median": 1e6 * float(np.median(seconds["product"])),
             "gemm_gflops": gemm_flops / 1e9,
             "predict_floor_us": 1e6 * 2 * model._mean.multiply_adds / gemm_flops}
 

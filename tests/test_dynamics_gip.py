@@ -10,7 +10,7 @@ from robogp.models.dynamics import (GIPMean, gip_feature_count, gip_features, gi
                                     velocity_products)
 from robogp.models.gp import ExactGP
 from robogp.models.dynamics import GIPInverseDynamics
-from robogp.models.dynamics import gip_gram
+from robogp.models.dynamics import gip_gram, gip_gram_cpu
 from robogp.models.dynamics.gip_gram import GIPProduct
 from robogp.models.kernels import MPK, RBF, Linear, Product
 from robogp.models.kernels.base import kernel_from_spec
@@ -147,8 +147,12 @@ def _perturbed_gip_kernel(types, seed):
     return kernel
 
 
-def test_fast_gip_gram_and_its_hyperparameter_gradient_equal_the_plain_product(monkeypatch):
+@pytest.mark.parametrize("compiled", [True, False])
+def test_fast_gip_gram_and_its_hyperparameter_gradient_equal_the_plain_product(monkeypatch, compiled):
     monkeypatch.setattr(gip_gram, "BLOCK_ENTRIES", 1100)   # blocks of 7 rows of 150: 21 and a rest
+    monkeypatch.setattr(gip_gram_cpu, "BLOCK", 64)          # 150 columns: two blocks and a rest
+    if not compiled:                                        # the torch chain, as for CUDA tensors
+        monkeypatch.setattr(gip_gram, "_uses_compiled", lambda *tensors: False)
     kernel = _perturbed_gip_kernel(SCARA_TYPES, 10)
     plain = Product(*kernel.kernels)                       # the same factors, generic autograd
     assert isinstance(kernel, GIPProduct)

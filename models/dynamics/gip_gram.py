@@ -16,8 +16,10 @@ diagonal, about half the work.
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
+from robogp.models.dynamics import gip_gram_cpu
 from robogp.models.kernels import MPK, Product
 
 
@@ -60,9 +62,34 @@ def _scratch(like: torch.Tensor, shape):
     return lambda rows, width: flat[:rows * width].view(rows, width)
 
 
+def _uses_compiled(*tensors: torch.Tensor) -> bool:
+    """Whether the chain runs in `gip_gram_cpu`'s compiled loops: for CPU tensors."""
+    return all(t.device.type == "cpu" for t in tensors)
+
+
+def _packed(left, right, weights):
+    """The factors side by side for `gip_gram_cpu`, each padded with zero columns to a
+    multiple of 4: A (N, M), Bᵀ (M, N'), offsets (F + 1,), v (M,) as numpy, and the
+    indices of the unpadded columns (Σ M_f,)."""
+    def pad(t):
+        return torch.nn.functional.pad(t.detach(), (0, -t.shape[-1] % 4))
+    a = torch.cat([pad(t) for t in left], dim=1).numpy()
+    b_t = np.ascontiguousarray(torch.cat([pad(t) for t in right], dim=1).numpy().T)
+    widths = np.array([pad(v).shape[0] for v in weights])
+    offsets = np.concatenate([[0], np.cumsum(widths)]).astype(np.int64)
+    kept = np.concatenate([start + np.arange(v.shape[0]) for start, v in zip(offsets, weights)])
+    return np.ascontiguousarray(a), b_t, offsets, torch.cat([pad(v) for v in weights]).numpy(), kept
+
+
 def _chain_forward(left, right, weights, symmetric=False) -> torch.Tensor:
-    """Π_f (left_f ∘ weights_f) right_fᵀ (N, N'), `_block_rows` rows at a time; when
-    symmetric (right is left), only the lower triangle's blocks, then mirrored."""
+    """Π_f (left_f ∘ weights_f) right_fᵀ (N, N'): compiled on the CPU, else
+    `_block_rows` rows at a time; when symmetric (right is left), only the lower
+    triangle's blocks, then mirrored."""
+    if _uses_compiled(*left, *right):
+        a, b_t, offsets, v, _ = _packed(left, right, weights)
+        result = np.empty((a.shape[0], b_t.shape[1]), dtype=a.dtype)
+        gip_gram_cpu.chain_gram(a, b_t, offsets, v, symmetric, gip_gram_cpu.BLOCK, result)
+        return torch.from_numpy(result)
     scaled = [a * v for a, v in zip(left, weights)]
     result = left[0].new_empty(left[0].shape[0], right[0].shape[0])
     scratch = _scratch(result, result.shape)
@@ -81,7 +108,13 @@ def _chain_weight_gradients(left, right, weights, grad, symmetric=False) -> list
     """Σ_ij G_ij ∂K_ij/∂v_f for every f, K = `_chain_forward`, G = grad (N, N'), by blocks
     of `_block_rows`: the factors and their prefix products are recomputed per block. A
     symmetric K needs only its lower triangle, weighted by G_ij + G_ji below the diagonal
-    block (K_ij = K_ji) and by G in it."""
+    block (K_ij = K_ji) and by G in it. Compiled on the CPU."""
+    if _uses_compiled(*left, *right, grad):
+        a, b_t, offsets, v, kept = _packed(left, right, weights)
+        g = np.ascontiguousarray(grad.detach().numpy(), dtype=a.dtype)
+        flat = torch.from_numpy(gip_gram_cpu.chain_weight_gradients(a, b_t, offsets, v, g, symmetric,
+                                                                         gip_gram_cpu.BLOCK)[kept])
+        return list(flat.to(weights[0].dtype).split([v.shape[0] for v in weights]))
     count = len(left)
     scaled = [a * v for a, v in zip(left, weights)]
     grads = [torch.zeros_like(v) for v in weights]
