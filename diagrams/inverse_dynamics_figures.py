@@ -34,7 +34,7 @@ def plot_gmse_curve(sizes: list[int], gmse: dict[str, list[float]], path: Path,
                     prefix: dict[str, list[float]] | None = None) -> Path:
     """GMSE on the test set against the number of training samples (Fig. 3.3); `prefix`,
     the same estimators trained on the record's first samples, dashed in the same colours."""
-    figure, axis = plt.subplots(figsize=(4.8, 3.6))
+    figure, axis = plt.subplots(figsize=(6.4, 3.6))
     for name, values in gmse.items():
         line, = axis.plot(sizes, values, marker="o", label=name)
         if prefix and name in prefix:
@@ -42,10 +42,12 @@ def plot_gmse_curve(sizes: list[int], gmse: dict[str, list[float]], path: Path,
                       label=f"{name}, first samples")
     axis.set_xscale("log")
     axis.set_yscale("log")
+    axis.set_xticks(sizes, [str(size) for size in sizes])
+    axis.xaxis.set_minor_locator(plt.NullLocator())
     axis.set_xlabel("training samples")
     axis.set_ylabel("GMSE [N²·m²]")
     axis.grid(alpha=0.3, which="both")
-    axis.legend()
+    axis.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
