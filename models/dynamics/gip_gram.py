@@ -11,7 +11,8 @@ rows (the factors of a block stay in cache) and keeps nothing of size N × N': b
 recomputes each block's factors, their prefixes Π_{g<f} k_g, and walks back with a
 running G ∘ Π_{g>f} k_g, so ∂/∂v_f = Σ_i Φ_if ∘ ((G ∘ Π_{g≠f} k_g) Φ'_f)_i. The training
 Gram K(X, X) is symmetric: both passes then visit only the blocks on and below the
-diagonal, about half the work.
+diagonal, about half the work. On the CPU both passes run in `gip_gram_cpu`'s compiled
+loops instead (about 2× faster at N = 4000); the torch chain serves other devices.
 """
 
 from __future__ import annotations
