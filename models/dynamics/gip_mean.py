@@ -29,8 +29,8 @@ class GIPMean:
 
     The training columns of the F factors are kept transposed (C, N), a factor's padded
     by `_kernel_width`; the forms' weights (P, S, 1 + W) per output, S = Σ_f degree_f,
-    W the widest factor. The linear term's
-    weights Σ_f Φ_fᵀ α are precomputed: O(F P) a query.
+    W the widest factor. The linear term's weights Σ_f Φ_fᵀ α are precomputed: O(F P) a
+    query.
     """
 
     def __init__(self, gp: ExactGP):
@@ -42,7 +42,8 @@ class GIPMean:
             _check_factor(copies[0])
         columns = [list(copies[0].active) for copies in factors]
         self._degrees = np.array([copies[0].degree for copies in factors], dtype=np.int64)
-        self._widths = np.array([_kernel_width(len(c), k) for c, k in zip(columns, self._degrees)])
+        self._widths = np.array([_kernel_width(len(c), k) for c, k in zip(columns, self._degrees)],
+                                dtype=np.int64)
         self._starts = np.concatenate([[0], np.cumsum(self._widths)[:-1]]).astype(np.int64)
         self._columns = np.zeros((self._widths.sum(), X.shape[0]))               # (C, N)
         for cols, start in zip(columns, self._starts):
