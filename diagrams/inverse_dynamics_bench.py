@@ -41,7 +41,7 @@ from robogp.diagrams.inverse_dynamics_figures import (plot_gmse_curve, plot_join
 from robogp.diagrams.inverse_dynamics_loop import TrackingConfig, compare_tracking, motor_torque
 from robogp.diagrams.scara import ScaraConfig
 from robogp.diagrams.ur10 import UR10Config
-from robogp.models.arrays import torch_threads
+from robogp.models.arrays import even_subset, torch_threads
 from robogp.models.datasets import Dataset
 from robogp.models.gp import ExactGP
 from robogp.models.dynamics import (FEInverseDynamics, GIPInverseDynamics, NNInverseDynamics,
@@ -144,9 +144,9 @@ def scara_run(seed: int, config: dict) -> dict:
 
 def training_rows(size: int, recorded: int, subset: str) -> np.ndarray:
     """Indices of `size` of `recorded` samples: evenly spaced over the whole record
-    ("stride") or the first `size` ("prefix")."""
+    ("stride", `even_subset`) or the first `size` ("prefix")."""
     if subset == "stride":
-        return np.linspace(0, recorded - 1, size).round().astype(int)
+        return even_subset(recorded, size)
     if subset == "prefix":
         return np.arange(size)
     raise ValueError(f"subset: expected 'stride' or 'prefix', got {subset!r}")

@@ -76,10 +76,10 @@ def _packed(left, right, weights):
         return torch.nn.functional.pad(t.detach(), (0, -t.shape[-1] % 4))
     a = torch.cat([pad(t) for t in left], dim=1).numpy()
     b_t = np.ascontiguousarray(torch.cat([pad(t) for t in right], dim=1).numpy().T)
-    widths = np.array([pad(v).shape[0] for v in weights])
-    offsets = np.concatenate([[0], np.cumsum(widths)]).astype(np.int64)
+    padded = [pad(v) for v in weights]
+    offsets = np.concatenate([[0], np.cumsum([v.shape[0] for v in padded])]).astype(np.int64)
     kept = np.concatenate([start + np.arange(v.shape[0]) for start, v in zip(offsets, weights)])
-    return np.ascontiguousarray(a), b_t, offsets, torch.cat([pad(v) for v in weights]).numpy(), kept
+    return np.ascontiguousarray(a), b_t, offsets, torch.cat(padded).numpy(), kept
 
 
 def _chain_forward(left, right, weights, symmetric=False) -> torch.Tensor:

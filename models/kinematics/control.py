@@ -26,7 +26,7 @@ import torch
 
 from robogp.models.arrays import DEFAULT_DTYPE
 
-from .poses import rotation_to_ypr
+from .poses import rotation_to_ypr, wrap_angle
 
 
 @dataclass(frozen=True)
@@ -127,7 +127,7 @@ def nearest_samples(q_samples, X_samples, X_target, count: int) -> np.ndarray:
     seen = np.flatnonzero(np.isfinite(X_samples).all(axis=(1, 2)))
     vectors = np.concatenate([X_samples[seen, :3, 3], rotation_to_ypr(X_samples[seen, :3, :3])], axis=1)
     difference = target - vectors
-    difference[:, 3:] = np.remainder(difference[:, 3:] + np.pi, 2 * np.pi) - np.pi
+    difference[:, 3:] = wrap_angle(difference[:, 3:])
     order = np.argsort(np.linalg.norm(difference, axis=1), kind="stable")[:count]
     return q_samples[seen[order]]
 
