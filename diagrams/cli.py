@@ -11,7 +11,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from robogp.diagrams.bench import BENCHES, BenchOptions, run_bench
+from robogp.diagrams.benches.harness import BENCHES, BenchOptions, run_bench
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -67,12 +67,12 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     command = shlex.join(["robogp", *argv])
     if args.command == "demo":
-        from robogp.diagrams.demo import DemoOptions, run_demo  # imports Drake: not for --help
+        from robogp.diagrams.demo.run import DemoOptions, run_demo  # imports Drake: not for --help
         options = DemoOptions(not args.full, args.out, not args.no_meshcat, robot=args.robot, base_link=args.base_link)
         print(f"wrote {run_demo(options, command)}")
         return 0
     if args.command == "report":
-        from robogp.diagrams.report import write_report
+        from robogp.diagrams.benches.report import write_report
         for path in write_report(args.benchmarks, args.readme):
             print(f"wrote {path}")
         return 0

@@ -43,7 +43,6 @@ from pydrake.systems.primitives import (
 )
 from pydrake.trajectories import PiecewisePolynomial
 
-from robogp.diagrams.bench import BenchOptions, BenchReport, bench_config
 from robogp.diagrams.collision_scenario import HeldStart, scenario_config, simulate_with_pushes, ur10_plant
 from robogp.diagrams.robot_diagram import add_model_file, add_robot_plant
 from robogp.diagrams.ur10 import UR10_SPEC, UR10_TOOL_FRAME
@@ -345,14 +344,3 @@ def free_run_monitor(cfg: BoxScenarioConfig, margin: float = 1.5, seed: int = 0)
     return HeldMonitor(CurrentMonitor(step, Thresholds("fixed", margin * fc)), observer,
                        Thresholds("fixed", margin * np.abs(residual).max(axis=0)))
 
-
-def run(options: BenchOptions) -> BenchReport:
-    """``robogp bench collision-box``: the box scenario alone (about a minute), its
-    monitor from `free_run_monitor`; `robogp bench collision` runs it with its models."""
-    cfg = bench_config("collision-box", BoxScenarioConfig, options)
-    start = time.perf_counter()
-    monitor = free_run_monitor(cfg, seed=cfg.seed)
-    fit_s = time.perf_counter() - start
-    runs = box_runs(cfg, monitor)
-    return BenchReport(headline=box_headline(runs), metrics={"box": runs, "monitor_fit_s": fit_s},
-                       config=cfg)

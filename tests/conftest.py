@@ -7,8 +7,8 @@ from dataclasses import replace
 import pytest
 import torch
 
-from robogp.diagrams.demo import DemoOptions, run_demo
-from robogp.diagrams.demo_ur10 import QUICK_KINEMATICS, UR10DemoConfig
+from robogp.diagrams.demo.run import DemoOptions, run_demo
+from robogp.diagrams.demo.ur10 import QUICK_KINEMATICS, UR10DemoConfig
 
 
 def docstring_ports(system_class) -> tuple[list[str], list[str]]:

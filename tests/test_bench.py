@@ -4,8 +4,8 @@ import json
 
 import pytest
 
+from robogp.diagrams.benches.montecarlo import Run, run_monte_carlo
 from robogp.diagrams.cli import main
-from robogp.diagrams.montecarlo import Run, run_monte_carlo
 
 calls = []
 
@@ -29,7 +29,7 @@ def test_a_failed_run_is_recorded_and_the_others_go_on(tmp_path):
 def test_a_run_has_its_own_torch_threads_and_the_count_is_restored_even_when_it_raises(tmp_path):
     import torch
 
-    from robogp.diagrams.montecarlo import RUN_THREADS
+    from robogp.diagrams.benches.montecarlo import RUN_THREADS
 
     previous = torch.get_num_threads()
     torch.set_num_threads(RUN_THREADS + 1)
@@ -66,14 +66,14 @@ def _tiny_volterra_runs(extra=()):
     """Three real volterra runs (Setup 1, Setup 2, Wiener) at a size that takes a second."""
     from dataclasses import replace
 
-    from robogp.diagrams.volterra_bench import QUICK, planned_runs
+    from robogp.diagrams.benches.volterra import QUICK, planned_runs
 
     tiny = replace(QUICK, samples=60, max_iter=8, wiener_samples=80, wiener_memory=8, wiener_max_iter=5)
     return planned_runs(tiny, 1) + list(extra)
 
 
 def test_the_same_runs_give_identical_numbers_on_one_worker_two_workers_and_ray(tmp_path):
-    from robogp.diagrams.volterra_bench import _run
+    from robogp.diagrams.benches.volterra import _run
 
     runs = _tiny_volterra_runs()
     serial = run_monte_carlo(runs, _run, tmp_path / "serial", quiet=True, workers=1)
@@ -86,7 +86,7 @@ def test_the_same_runs_give_identical_numbers_on_one_worker_two_workers_and_ray(
 
 
 def test_a_run_that_raises_in_a_worker_is_recorded_and_the_sweep_completes(tmp_path):
-    from robogp.diagrams.volterra_bench import _run
+    from robogp.diagrams.benches.volterra import _run
 
     broken = Run("setup9_seed000", {"setup": 9, "seed": 0, "config": _tiny_volterra_runs()[0].args["config"]})
     runs = _tiny_volterra_runs([broken])

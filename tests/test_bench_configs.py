@@ -5,17 +5,17 @@ from pathlib import Path
 
 import pytest
 
-from robogp.diagrams.bench import CONFIGS, BenchOptions, bench_config, config_yaml, load_config, quick_config
-from robogp.diagrams.collision_bench import CollisionBenchConfig
+from robogp.diagrams.benches.collision import CollisionBenchConfig
+from robogp.diagrams.benches.harness import CONFIGS, BenchOptions, bench_config, config_yaml, load_config, quick_config
+from robogp.diagrams.benches.inverse_dynamics import InverseDynamicsBenchConfig
+from robogp.diagrams.benches.kinematics import KinematicsBenchConfig
+from robogp.diagrams.benches.mcpilco import MCPilcoBenchConfig
+from robogp.diagrams.benches.mcpilco_tasks import TasksBenchConfig
+from robogp.diagrams.benches.realtime import RealtimeBenchConfig
+from robogp.diagrams.benches.robots import RobotsBenchConfig
+from robogp.diagrams.benches.sim import SimBenchConfig
+from robogp.diagrams.benches.volterra import VolterraBenchConfig
 from robogp.diagrams.collision_box import BoxScenarioConfig
-from robogp.diagrams.inverse_dynamics_bench import InverseDynamicsBenchConfig
-from robogp.diagrams.kinematics_bench import KinematicsBenchConfig
-from robogp.diagrams.mcpilco_bench import MCPilcoBenchConfig
-from robogp.diagrams.mcpilco_tasks_bench import TasksBenchConfig
-from robogp.diagrams.realtime_bench import RealtimeBenchConfig
-from robogp.diagrams.robots_bench import RobotsBenchConfig
-from robogp.diagrams.sim_bench import SimBenchConfig
-from robogp.diagrams.volterra_bench import VolterraBenchConfig
 
 SCHEMAS = {"volterra": VolterraBenchConfig, "sim": SimBenchConfig, "kinematics": KinematicsBenchConfig,
            "inverse-dynamics": InverseDynamicsBenchConfig, "collision": CollisionBenchConfig,

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from robogp.diagrams.cli import build_parser
-from robogp.diagrams.demo import SECTIONS, DemoOptions, run_demo
+from robogp.diagrams.demo.run import SECTIONS, DemoOptions, run_demo
 
 
 def test_the_demo_command_line_defaults_to_quick_into_results():

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from robogp.diagrams.demo_cartpole import (
+from robogp.diagrams.demo.cartpole import (
     FIGURE_NAME,
     HTML_NAME,
     QUICK_RUNS,

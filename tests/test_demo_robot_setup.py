@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from robogp.diagrams.demo_robot_setup import demo_plant, demo_robot
+from robogp.diagrams.demo.setup import demo_plant, demo_robot
 from robogp.diagrams.kinematics_camera import RenderedRobot
 from robogp.diagrams.robot_diagram import RobotDiagramConfig
 from robogp.diagrams.robot_file import robot_from_file
@@ -29,7 +29,7 @@ def test_stanford_arm_gets_a_tag_per_link_that_the_rendered_camera_detects():
 
 
 def test_a_file_with_its_own_tags_keeps_them_and_only_urdf_is_taken():
-    from robogp.diagrams.demo_ur10 import ur10_spec
+    from robogp.diagrams.demo.ur10 import ur10_spec
     spec = ur10_spec()
     robot = demo_robot(spec)
     assert robot.spec is spec and robot.marker_ids == tuple(range(7))          # the file's marker_0 … marker_6

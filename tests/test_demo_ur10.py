@@ -6,9 +6,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from robogp.diagrams.demo_robot_config import filtered_trajectory
-from robogp.diagrams.demo_robot_training import model_cache, waypoints_with_rests
-from robogp.diagrams.demo_ur10 import QUICK_KINEMATICS, UR10DemoConfig, train_ur10_demo_models, ur10_demo_robot
+from robogp.diagrams.demo.config import filtered_trajectory
+from robogp.diagrams.demo.training import model_cache, waypoints_with_rests
+from robogp.diagrams.demo.ur10 import QUICK_KINEMATICS, UR10DemoConfig, train_ur10_demo_models, ur10_demo_robot
 from robogp.models.collision import FCCurrentEstimator, MonitorSignals, load_current_estimator
 from robogp.models.dynamics import RigidBodyRegressor
 from robogp.models.robots import ur10_urdf_text

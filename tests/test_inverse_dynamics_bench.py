@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from robogp.diagrams.inverse_dynamics_bench import _efficiency_headline, training_rows
+from robogp.diagrams.benches.inverse_dynamics import _efficiency_headline, training_rows
 
 
 def test_stride_rows_spread_over_the_whole_record_and_prefix_rows_take_its_start():

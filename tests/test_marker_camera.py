@@ -87,7 +87,7 @@ def test_an_image_without_tags_reports_no_marker():
 
 
 def test_rendered_rig_truth_matches_the_dh_model_and_its_detections_are_close():
-    from robogp.diagrams.kinematics_bench import UR10_WORKSPACE_CENTER, ur10_poses
+    from robogp.diagrams.benches.kinematics import UR10_WORKSPACE_CENTER, ur10_poses
     from robogp.diagrams.kinematics_camera import RenderedUR10, pose_errors
 
     q = UR10_WORKSPACE_CENTER + np.random.default_rng(1).uniform(-0.2, 0.2, (2, 6))

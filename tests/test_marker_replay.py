@@ -11,7 +11,7 @@ from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import MatrixGain
 
-from robogp.diagrams.kinematics_bench import KinematicsBenchConfig, ur10_poses, ur10_train_signals
+from robogp.diagrams.benches.kinematics import KinematicsBenchConfig, ur10_poses, ur10_train_signals
 from robogp.diagrams.kinematics_loop import marker_poses_at
 from robogp.models.kinematics import identify_structure
 from robogp.models.kinematics.control import ControllerConfig

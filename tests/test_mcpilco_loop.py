@@ -61,7 +61,7 @@ def test_checkpoints_round_trip_with_weights_only(tmp_path):
 
 
 def test_the_idle_step_timing_uses_the_final_model_of_the_checkpoints(tmp_path):
-    from robogp.diagrams.mcpilco_bench import MCPilcoBenchConfig, idle_step_timing
+    from robogp.diagrams.benches.mcpilco import MCPilcoBenchConfig, idle_step_timing
 
     cfg = MCPilcoBenchConfig(timing_repeats=2, timing_particles=4, timing_horizon=3)
     assert idle_step_timing(cfg, tmp_path / "none") == {}
@@ -72,7 +72,7 @@ def test_the_idle_step_timing_uses_the_final_model_of_the_checkpoints(tmp_path):
 
 
 def test_the_longest_trial_is_optimised_again_from_its_checkpoint_with_the_same_steps(tmp_path):
-    from robogp.diagrams.mcpilco_bench import idle_longest_trial
+    from robogp.diagrams.benches.mcpilco import idle_longest_trial
 
     result = run_mcpilco(TINY, _pendulum_system, tmp_path)
     trials = [{"opt_cpu_s": log.total_cpu_seconds, "steps": len(log.costs)} for log in result.logs]
@@ -146,8 +146,8 @@ def _seed_result(successes, cpu=True):
 
 
 def test_bench_headline_counts_success_as_a_fraction_per_experience_time():
-    from robogp.diagrams.bench import BenchOptions
-    from robogp.diagrams.mcpilco_bench import MCPilcoBenchConfig, headline, summarise
+    from robogp.diagrams.benches.harness import BenchOptions
+    from robogp.diagrams.benches.mcpilco import MCPilcoBenchConfig, headline, summarise
 
     results = {"seed000": _seed_result([False, True, True, True]),
                "seed001": _seed_result([False, False, False, True], cpu=False),
@@ -168,9 +168,9 @@ def test_bench_headline_counts_success_as_a_fraction_per_experience_time():
 
 
 def test_bench_headline_reports_the_pilco_peer_on_the_same_experience_times(tmp_path):
-    from robogp.diagrams.bench import BenchOptions
-    from robogp.diagrams.mcpilco_bench import MCPilcoBenchConfig, experience_table, headline, summarise
-    from robogp.diagrams.mcpilco_figures import plot_experience
+    from robogp.diagrams.benches.harness import BenchOptions
+    from robogp.diagrams.benches.mcpilco import MCPilcoBenchConfig, experience_table, headline, summarise
+    from robogp.diagrams.benches.mcpilco_figures import plot_experience
 
     metrics = summarise({"seed000": _seed_result([False, True, True, True])}, MCPilcoBenchConfig())
     peers = [_seed_result([False, False, True, True]), _seed_result([False, False, False, True])]
@@ -185,8 +185,8 @@ def test_the_pilco_peer_can_summarise_its_stored_seeds_without_running_the_other
     """With peer_runs off, a sweep half done is reported on the seeds it stored; nothing runs
     (a PILCO seed takes minutes)."""
     pytest.importorskip("torchrl")
-    from robogp.diagrams.bench import BenchOptions
-    from robogp.diagrams.mcpilco_bench import MCPilcoBenchConfig, pilco_peer_metrics
+    from robogp.diagrams.benches.harness import BenchOptions
+    from robogp.diagrams.benches.mcpilco import MCPilcoBenchConfig, pilco_peer_metrics
 
     stored = {"args": {}, **_seed_result([False, False, True, True])}
     (tmp_path / "seed001.json").write_text(json.dumps(stored))

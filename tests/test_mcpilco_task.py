@@ -146,7 +146,7 @@ def test_robogp_mcpilco_writes_every_trial_and_the_headline(tmp_path, capsys):
 
 
 def test_the_tasks_bench_headline_counts_successes_and_trials_to_success_per_task():
-    from robogp.diagrams.mcpilco_tasks_bench import bench_tasks, headline, summarise
+    from robogp.diagrams.benches.mcpilco_tasks import bench_tasks, headline, summarise
 
     assert [p.stem for p in bench_tasks()] == ["double_pendulum", "pendulum"]   # not the cart-pole
 

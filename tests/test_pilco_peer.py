@@ -8,8 +8,8 @@ import pytest
 pytest.importorskip("torchrl")
 pytest.importorskip("botorch")
 
-from robogp.diagrams.mcpilco_bench import MCPilcoBenchConfig  # noqa: E402
-from robogp.diagrams.pilco_peer import PilcoPeerConfig, pilco_seed_run, transitions  # noqa: E402
+from robogp.diagrams.benches.mcpilco import MCPilcoBenchConfig  # noqa: E402
+from robogp.diagrams.benches.pilco_peer import PilcoPeerConfig, pilco_seed_run, transitions  # noqa: E402
 from robogp.models.mcpilco import Trial  # noqa: E402
 
 

@@ -4,9 +4,9 @@ import json
 
 import numpy as np
 
-from robogp.diagrams.bench import load_config
+from robogp.diagrams.benches.harness import load_config
+from robogp.diagrams.benches.realtime import QUICK, RealtimeBenchConfig, latency
 from robogp.diagrams.cli import main
-from robogp.diagrams.realtime_bench import QUICK, RealtimeBenchConfig, latency
 
 HEADLINE = ("gip_predict_us_p50", "gip_predict_us_p99", "gip_predict_floor_us", "monitor_us_p50",
             "monitor_us_p99", "reaction_us_p99", "controller_us_p50", "controller_us_p99",

@@ -5,7 +5,15 @@ from pathlib import Path
 
 import pytest
 
-from robogp.diagrams.report import RESULTS_END, RESULTS_START, bench_page, fmt, load_benches, readme_with_results, row
+from robogp.diagrams.benches.report import (
+    RESULTS_END,
+    RESULTS_START,
+    bench_page,
+    fmt,
+    load_benches,
+    readme_with_results,
+    row,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 BENCHMARKS = ROOT / "benchmarks"

@@ -65,7 +65,7 @@ def test_fit_volterra_rejects_bad_input():
 def test_least_squares_on_the_true_terms_recovers_the_noiseless_system_exactly():
     from dataclasses import replace
 
-    from robogp.diagrams.volterra_bench import QUICK, true_terms_fit
+    from robogp.diagrams.benches.volterra import QUICK, true_terms_fit
 
     assert true_terms_fit(2, 0, replace(QUICK, noise_std=0.0)) == pytest.approx(100.0, abs=1e-8)
     assert true_terms_fit(2, 0, QUICK) < 99.0  # σ_n = 4 on std-1 training inputs: it does err

@@ -10,9 +10,9 @@ from dataclasses import dataclass, field
 
 from pydrake.common import FindResourceOrThrow
 
-from robogp.diagrams.bench import BenchOptions, BenchReport, bench_config
-from robogp.diagrams.demo_robot import RobotDemoConfig, robot_for_demo, run_robot_demo
-from robogp.diagrams.demo_ur10 import ur10_spec
+from robogp.diagrams.benches.harness import BenchOptions, BenchReport, bench_config
+from robogp.diagrams.demo.robot import RobotDemoConfig, robot_for_demo, run_robot_demo
+from robogp.diagrams.demo.ur10 import ur10_spec
 from robogp.diagrams.robot_file import robot_from_file
 from robogp.models.robots import robot_description
 

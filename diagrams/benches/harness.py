@@ -1,5 +1,5 @@
 """The benchmark harness: the registry of ``robogp bench`` experiments and the JSON writer
-(the Monte Carlo runner is `robogp.diagrams.montecarlo`).
+(the Monte Carlo runner is `robogp.diagrams.benches.montecarlo`).
 
 A bench is a function ``run(options) -> BenchReport``. The harness adds the command,
 package versions and wall time, and writes ``options.out / f"{name}.json"``.
@@ -20,20 +20,20 @@ from typing import Any, TypeVar
 
 from pydrake.common.yaml import yaml_dump, yaml_load_typed
 
-from robogp.diagrams.montecarlo import json_default
+from robogp.diagrams.benches.montecarlo import json_default
 
 # name -> "module:function"; imported lazily so that `robogp --help` stays fast.
 BENCHES: dict[str, str] = {
-    "volterra": "robogp.diagrams.volterra_bench:run",
-    "sim": "robogp.diagrams.sim_bench:run",
-    "kinematics": "robogp.diagrams.kinematics_bench:run",
-    "inverse-dynamics": "robogp.diagrams.inverse_dynamics_bench:run",
-    "mcpilco": "robogp.diagrams.mcpilco_bench:run",
-    "mcpilco-tasks": "robogp.diagrams.mcpilco_tasks_bench:run",
-    "collision": "robogp.diagrams.collision_bench:run",
-    "collision-box": "robogp.diagrams.collision_box:run",
-    "realtime": "robogp.diagrams.realtime_bench:run",
-    "robots": "robogp.diagrams.robots_bench:run",
+    "volterra": "robogp.diagrams.benches.volterra:run",
+    "sim": "robogp.diagrams.benches.sim:run",
+    "kinematics": "robogp.diagrams.benches.kinematics:run",
+    "inverse-dynamics": "robogp.diagrams.benches.inverse_dynamics:run",
+    "mcpilco": "robogp.diagrams.benches.mcpilco:run",
+    "mcpilco-tasks": "robogp.diagrams.benches.mcpilco_tasks:run",
+    "collision": "robogp.diagrams.benches.collision:run",
+    "collision-box": "robogp.diagrams.benches.collision_box:run",
+    "realtime": "robogp.diagrams.benches.realtime:run",
+    "robots": "robogp.diagrams.benches.robots:run",
 }
 
 

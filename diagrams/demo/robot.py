@@ -2,7 +2,7 @@
 rendered camera, moves under a learned inverse-dynamics feed-forward and watches its
 motor currents for collisions, with a scripted push that a CollisionReaction meets with
 a reflex. The robot is a `DemoRobot`
-(`demo_robot_setup`: its file with tags, the camera placed from its reach, its way-point
+(`setup`: its file with tags, the camera placed from its reach, its way-point
 region); the UR10's demo is this one on the UR10's file.
 
 ```
@@ -28,8 +28,8 @@ acts). `pd_only_waypoint_tracking` gives the baseline of the tracking: the same
 filtered way-points under PD alone, without the camera.
 
 The kinematic controller gives q_des only: the references pass through a critically
-damped second-order filter that gives q_r, q̇_r, q̈_r (`demo_robot_config`); the models
-are trained in `demo_robot_training`, the figures drawn in `demo_robot_figures`.
+damped second-order filter that gives q_r, q̇_r, q̈_r (`config`); the models
+are trained in `training`, the figures drawn in `figures`.
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ from robogp.diagrams.collision_scenario import (
     simulate_with_pushes,
     tangent_direction,
 )
-from robogp.diagrams.demo_robot_config import (
+from robogp.diagrams.demo.config import (
     FULL_KINEMATICS,
     QUICK_KINEMATICS,
     RobotDemoConfig,
@@ -74,8 +74,8 @@ from robogp.diagrams.demo_robot_config import (
     joint_control_config,
     reference_filter_system,
 )
-from robogp.diagrams.demo_robot_setup import DemoRobot, demo_robot
-from robogp.diagrams.demo_robot_training import (
+from robogp.diagrams.demo.setup import DemoRobot, demo_robot
+from robogp.diagrams.demo.training import (
     RobotDemoModels,
     demo_observer,
     demo_waypoints,
@@ -259,7 +259,7 @@ def run_robot_demo(robot: DemoRobot, config: RobotDemoConfig, out: Path, meshcat
     writes the PNGs and, with `meshcat`, ``<name>_demo.html`` (StaticHtml) into `out`;
     returns the JSON-ready metrics (figures as file names relative to `out`) with their
     flat `headline` (`demo_headline`)."""
-    from robogp.diagrams.demo_robot_figures import plot_fk_errors, plot_monitoring, plot_reaction, plot_tracking
+    from robogp.diagrams.demo.figures import plot_fk_errors, plot_monitoring, plot_reaction, plot_tracking
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

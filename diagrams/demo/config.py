@@ -1,4 +1,4 @@
-"""The robot demo's settings and its references (see `robogp.diagrams.demo_robot`).
+"""The robot demo's settings and its references (see `robogp.diagrams.demo.robot`).
 
 The kinematic controller gives q_des only. Both reference sources go through a
 critically damped second-order filter, a discrete Drake LinearSystem of bandwidth ω

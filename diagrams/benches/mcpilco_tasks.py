@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from robogp.diagrams.bench import BenchOptions, BenchReport, bench_config, quick_config
+from robogp.diagrams.benches.harness import BenchOptions, BenchReport, bench_config, quick_config
+from robogp.diagrams.benches.montecarlo import Run, run_monte_carlo
 from robogp.diagrams.mcpilco_task import TASKS_DIRECTORY, learn_task, load_task
-from robogp.diagrams.montecarlo import Run, run_monte_carlo
 from robogp.models.mcpilco import time_optimisation_step
 
 EXCLUDED = ("cartpole",)

@@ -22,11 +22,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from robogp.diagrams.bench import BenchOptions, BenchReport, bench_config, quick_config
+from robogp.diagrams.benches.harness import BenchOptions, BenchReport, bench_config, quick_config
+from robogp.diagrams.benches.mcpilco_figures import plot_experience, plot_model_study, plot_particles
+from robogp.diagrams.benches.montecarlo import Run, run_monte_carlo
+from robogp.diagrams.benches.pilco_peer import PilcoPeerConfig, peers_available, pilco_seed_run
 from robogp.diagrams.mcpilco_cartpole import CartPoleTrialConfig, cartpole_learner, cartpole_metrics, system_for
-from robogp.diagrams.mcpilco_figures import plot_experience, plot_model_study, plot_particles
-from robogp.diagrams.montecarlo import Run, run_monte_carlo
-from robogp.diagrams.pilco_peer import PilcoPeerConfig, peers_available, pilco_seed_run
 from robogp.models.arrays import torch_threads
 from robogp.models.mcpilco import (
     MCPilcoConfig,

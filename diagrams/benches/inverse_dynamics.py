@@ -30,11 +30,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from robogp.diagrams.bench import BenchOptions, BenchReport, bench_config, quick_config
+from robogp.diagrams.benches.harness import BenchOptions, BenchReport, bench_config, quick_config
+from robogp.diagrams.benches.inverse_dynamics_figures import plot_gmse_curve, plot_joint_nmse_bars, plot_nmse_boxes
+from robogp.diagrams.benches.montecarlo import Run, run_monte_carlo
 from robogp.diagrams.datasets import generate_dataset
-from robogp.diagrams.inverse_dynamics_figures import plot_gmse_curve, plot_joint_nmse_bars, plot_nmse_boxes
 from robogp.diagrams.inverse_dynamics_loop import TrackingConfig, compare_tracking, motor_torque
-from robogp.diagrams.montecarlo import Run, run_monte_carlo
 from robogp.diagrams.scara import ScaraConfig
 from robogp.diagrams.ur10 import UR10Config
 from robogp.models.arrays import even_subset, torch_threads

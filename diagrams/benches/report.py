@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from robogp.diagrams.bench import BENCHES
+from robogp.diagrams.benches.harness import BENCHES
 
 RESULTS_START = "<!-- results: written by `robogp report` -->"
 RESULTS_END = "<!-- end of results -->"

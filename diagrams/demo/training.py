@@ -1,4 +1,4 @@
-"""Training the robot demo's models, or loading them from a cache (see `robogp.diagrams.demo_robot`).
+"""Training the robot demo's models, or loading them from a cache (see `robogp.diagrams.demo.robot`).
 
 The joint types of the feed-forward come from the structure the identifier finds on the
 rendered camera's frames of the demo's own way-points (`camera_structure`). The
@@ -26,8 +26,8 @@ import torch
 
 from robogp.diagrams.collision_scenario import simulate_with_pushes
 from robogp.diagrams.datasets import generate_dataset
-from robogp.diagrams.demo_robot_config import RobotDemoConfig, filtered_trajectory, joint_control_config
-from robogp.diagrams.demo_robot_setup import DemoRobot, demo_plant
+from robogp.diagrams.demo.config import RobotDemoConfig, filtered_trajectory, joint_control_config
+from robogp.diagrams.demo.setup import DemoRobot, demo_plant
 from robogp.diagrams.kinematics_camera import RenderedRobot
 from robogp.diagrams.robot_diagram import RobotDiagramConfig
 from robogp.models.arrays import even_subset

@@ -27,7 +27,7 @@ from typing import Callable
 
 import numpy as np
 
-from robogp.diagrams.bench import BenchOptions, BenchReport, bench_config, quick_config
+from robogp.diagrams.benches.harness import BenchOptions, BenchReport, bench_config, quick_config
 from robogp.diagrams.collision_scenario import reaching_with_rests, scenario_config, simulate_with_pushes
 from robogp.diagrams.inverse_dynamics_loop import motor_torque
 from robogp.diagrams.ur10 import UR10_SPEC

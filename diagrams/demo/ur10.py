@@ -1,4 +1,4 @@
-"""The UR10's one-diagram demo: `robogp.diagrams.demo_robot` on the UR10's file, its way-point
+"""The UR10's one-diagram demo: `robogp.diagrams.demo.robot` on the UR10's file, its way-point
 region about UR10_WORKSPACE_CENTER (the wrist turned so that the camera sees its tags).
 The names users import from here keep working."""
 
@@ -8,7 +8,7 @@ from pathlib import Path
 
 from pydrake.geometry import Meshcat
 
-from robogp.diagrams.demo_robot import (
+from robogp.diagrams.demo.robot import (
     FULL_KINEMATICS,
     QUICK_KINEMATICS,
     DemoRobot,

@@ -237,7 +237,7 @@ def export_policy(checkpoint: str | Path, path: str | Path, runs: int = 20,
                                                       "final_cart_distance_m", "max_force_n")}},
                 "state": "[q1, q2, qd1, qd2] [m, rad, m/s, rad/s], q2 = 0 hanging",
                 "force": "N", "period_s": learner.period,
-                "produced_by": "robogp.diagrams.demo_cartpole.export_policy"}
+                "produced_by": "robogp.diagrams.demo.cartpole.export_policy"}
     result.policy.save(path, metadata)
     return metadata
 

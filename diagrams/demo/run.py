@@ -25,11 +25,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from robogp.diagrams.bench import package_versions
-from robogp.diagrams.demo_cartpole import CartPoleDemoConfig, run_cartpole_demo
-from robogp.diagrams.demo_robot import RobotDemoConfig, robot_for_demo, run_robot_demo
-from robogp.diagrams.demo_ur10 import ur10_spec
-from robogp.diagrams.montecarlo import json_default
+from robogp.diagrams.benches.harness import package_versions
+from robogp.diagrams.benches.montecarlo import json_default
+from robogp.diagrams.demo.cartpole import CartPoleDemoConfig, run_cartpole_demo
+from robogp.diagrams.demo.robot import RobotDemoConfig, robot_for_demo, run_robot_demo
+from robogp.diagrams.demo.ur10 import ur10_spec
 from robogp.diagrams.robot_file import robot_from_file
 
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from robogp.diagrams.bench import BenchOptions, BenchReport, bench_config
+from robogp.diagrams.benches.harness import BenchOptions, BenchReport, bench_config
 from robogp.diagrams.datasets import generate_dataset
 from robogp.diagrams.robots import make_robot_diagram, robot_config
 from robogp.diagrams.simulation import simulate

@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from robogp.diagrams.bench import BenchOptions, BenchReport, bench_config, quick_config
+from robogp.diagrams.benches.harness import BenchOptions, BenchReport, bench_config, quick_config
+from robogp.diagrams.benches.montecarlo import Run, run_monte_carlo
 from robogp.diagrams.kinematics_camera import UR10_WORKSPACE_CENTER, RenderedUR10, pose_errors
-from robogp.diagrams.montecarlo import Run, run_monte_carlo
 from robogp.models.kinematics import GPForwardKinematics, identify_structure, score_all_triplets
 from robogp.models.kinematics.control import ControllerConfig, nearest_samples, solve_from_starts
 from robogp.models.kinematics.poses import rotation_to_ypr, wrap_angle

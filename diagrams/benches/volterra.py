@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from robogp.diagrams.bench import BenchOptions, BenchReport, bench_config, quick_config
-from robogp.diagrams.montecarlo import Run, run_monte_carlo
-from robogp.diagrams.volterra_figures import plot_setups, plot_wiener
+from robogp.diagrams.benches.harness import BenchOptions, BenchReport, bench_config, quick_config
+from robogp.diagrams.benches.montecarlo import Run, run_monte_carlo
+from robogp.diagrams.benches.volterra_figures import plot_setups, plot_wiener
 from robogp.models.gp.linalg import cholesky_solve, robust_cholesky
 from robogp.models.volterra import fit_percent, fit_volterra, spinelli_monomials, spinelli_system, wiener_system
 

@@ -32,9 +32,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from robogp.diagrams.bench import BenchOptions, BenchReport, bench_config, quick_config
+from robogp.diagrams.benches.collision_figures import plot_detection_ratio, plot_monitoring, plot_rmse_bars
+from robogp.diagrams.benches.harness import BenchOptions, BenchReport, bench_config, quick_config
 from robogp.diagrams.collision_box import BoxScenarioConfig, box_headline, box_runs
-from robogp.diagrams.collision_figures import plot_detection_ratio, plot_monitoring, plot_rmse_bars
 from robogp.diagrams.collision_scenario import (
     circle_then_rest,
     joint1_pushes,
