@@ -20,6 +20,8 @@ from robogp.diagrams.benches.harness import BENCHES
 
 RESULTS_START = "<!-- results: written by `robogp report` -->"
 RESULTS_END = "<!-- end of results -->"
+ROBOTS_START = "<!-- robots: written by `robogp report` -->"
+ROBOTS_END = "<!-- end of robots -->"
 
 
 @dataclass(frozen=True)
@@ -165,7 +167,7 @@ def inverse_dynamics(h: dict) -> list[Row]:
              row("closed loop: (GIP + PD) / exact-model controller RMSE", h["loop_gip_pd_over_true_id"],
                  "x", at_most=1.5),
              row("GIP prediction, 6 joints, N = 4000, median", h["gip_predict_us_median"], "µs",
-                 at_most=100.0, headline=True),
+                 at_most=100.0),
              row("its arithmetic floor on this machine", h["gip_predict_floor_us"], "µs"),
              row("NLML + gradient, GIP, N = 4000", h["gip_nlml_grad_s_n4000"], "s", at_most=5.0),
              row("training GIP for 6 joints, N = 4000", h["gip_train_s_6joints_n4000"], "s"),
@@ -192,7 +194,7 @@ def collision(h: dict) -> list[Row]:
             row("scenario real-time factor, 8 ms", h["scenario_realtime_factor"], "x", at_least=1.0)]
     if _has(h, "pushes_detected_FC_held", "false_positives_FC_held", "delay_ms_median_FC_held"):
         rows += [row("pushes detected by the held flag (FC onset, momentum observer hold)",
-                     h["pushes_detected_FC_held"], at_least=h["pushes_total"], headline=True),
+                     h["pushes_detected_FC_held"], at_least=h["pushes_total"]),
                  row("held flag: false positives", h["false_positives_FC_held"], at_most=0),
                  row("held flag: median detection delay", h["delay_ms_median_FC_held"], "ms", at_most=30.0)]
     if _has(h, "push_held_fraction_min_FC", "push_held_fraction_rest_min_FC"):
@@ -216,9 +218,9 @@ def mcpilco(h: dict) -> list[Row]:
     thesis = {3: (0.038, 0.0), 6: (0.385, 0.20), 9: (0.692, 0.633), 12: (0.885, 0.767)}
     rows = []
     for seconds, (ours, pilco) in thesis.items():
-        goal = {"at_least": 0.885} if seconds == 12 else {}
+        goal = {"at_least": ours} if seconds in (6, 12) else {}
         rows.append(row(f"MC-PILCO success after {seconds} s of experience ({h['seeds']} seeds)",
-                        h[f"success_{seconds}s"], "%", thesis=fmt(ours, "%"), headline=seconds == 12,
+                        h[f"success_{seconds}s"], "%", thesis=fmt(ours, "%"), headline=seconds in (6, 12),
                         **goal))
         if _has(h, f"pilco_success_{seconds}s"):
             rows.append(row(f"TorchRL PILCO success after {seconds} s", h[f"pilco_success_{seconds}s"], "%",
@@ -241,14 +243,31 @@ def _robot_rows(h: dict, stem: str) -> list[Row]:
         return h.get(f"{stem}_{name}")
     pd, gip_pd = key("tracking_rmse_pd"), key("tracking_rmse_gip_pd")
     return [Row(f"{stem}: structure correct", fmt(key("structure_correct")), goal="yes",
-                verdict="met" if key("structure_correct") else "**missed**", headline=True),
+                verdict="met" if key("structure_correct") else "**missed**"),
             row(f"{stem}: PD / (GIP + PD) tracking RMSE", pd / gip_pd if pd and gip_pd else None, "x",
                 at_least=5.0),
             row(f"{stem}: push detection delay", key("push_delay_ms"), "ms", at_most=30.0),
             row(f"{stem}: false positives over {fmt(key('collision_free_s'), 's')}",
                 key("false_positives"), at_most=0),
-            row(f"{stem}: controller error, worst target", key("controller_error_m"), "m", at_most=0.010),
+            row(f"{stem}: controller error, worst target",
+                None if key("controller_error_m") is None else 1e3 * key("controller_error_m"), "mm",
+                at_most=10.0),
             row(f"{stem}: quick demo wall time", key("wall_s"), "s", at_most=180.0)]
+
+
+def robots_table(h: dict) -> list[str]:
+    """The README's table of the robots bench: one line a robot, each goal in its column's
+    head and a missed one in bold."""
+    lines = ["| robot | joints (prismatic) | structure | PD / (GIP + PD) (≥ 5×) | push delay (≤ 30 ms) "
+             "| false positives (0) | controller error (≤ 10 mm) | wall (≤ 180 s), of it training |",
+             "|---|---|---|---|---|---|---|---|"]
+    for stem in h["robots"]:
+        structure, gain, delay, false, error, wall = (
+            r.value if r.verdict in ("", "met") else f"**{r.value}**" for r in _robot_rows(h, stem))
+        lines.append(f"| {stem} | {h[f'{stem}_joints']} ({h[f'{stem}_prismatic_joints']}) | {structure} | {gain} "
+                     f"| {delay} | {false} in {fmt(h[f'{stem}_collision_free_s'], 's')} | {error} "
+                     f"| {wall}, {fmt(h.get(f'{stem}_training_s'), 's')} |")
+    return lines
 
 
 # The fraction of seeds whose last trial must succeed, per task stem (others: the default).
@@ -261,7 +280,9 @@ def mcpilco_tasks(h: dict) -> list[Row]:
     rows = []
     for stem in stems:
         seeds, successes = h[f"{stem}_seeds"], h[f"{stem}_successes"]
-        rows += [row(f"{stem}: seeds whose last trial succeeds ({successes} of {seeds})", successes / seeds, "%",
+        first = fmt(h[f"{stem}_trials_to_success_median"])
+        rows += [row(f"{stem}: seeds whose last trial succeeds ({successes} of {seeds}; first success at "
+                     f"trial {first}, median)", successes / seeds, "%",
                      at_least=TASK_SUCCESS_GOALS.get(stem, TASK_SUCCESS_GOAL_DEFAULT), headline=True),
                  row(f"{stem}: first successful trial, median", h[f"{stem}_trials_to_success_median"]),
                  row(f"{stem}: optimisation step, M = 100, H = 30", h[f"{stem}_opt_step_s_median"] * 1e3, "ms")]
@@ -270,10 +291,10 @@ def mcpilco_tasks(h: dict) -> list[Row]:
 
 def realtime(h: dict) -> list[Row]:
     return [row("GIP prediction p99 / its arithmetic floor",
-                h["gip_predict_us_p99"] / h["gip_predict_floor_us"], "x", at_most=1.3),
+                h["gip_predict_us_p99"] / h["gip_predict_floor_us"], "x", at_most=1.3, headline=True),
             Row("GIP prediction p50 / p99", f"{fmt(h['gip_predict_us_p50'], 'µs')} / "
                 f"{fmt(h['gip_predict_us_p99'], 'µs')}"),
-            row("monitor step p99", h["monitor_us_p99"], "µs", at_most=200.0),
+            row("monitor step p99", h["monitor_us_p99"], "µs", at_most=200.0, headline=True),
             row("reaction step p99", h["reaction_us_p99"], "µs"),
             row(f"demo controller step p99 ({h['steps']} steps)", h["controller_us_p99"], "µs",
                 at_most=500.0, headline=True),
@@ -330,11 +351,21 @@ def results_table(documents: dict[str, dict]) -> str:
 
 
 def readme_with_results(readme: str, documents: dict[str, dict]) -> str:
-    """`readme` with the text between RESULTS_START and RESULTS_END replaced by the table."""
-    start, end = readme.find(RESULTS_START), readme.find(RESULTS_END)
+    """`readme` with the text between RESULTS_START and RESULTS_END replaced by the results
+    table and, where the README has ROBOTS_START and ROBOTS_END, that between them by the
+    robots table."""
+    readme = _replace_between(readme, RESULTS_START, RESULTS_END, results_table(documents))
+    if ROBOTS_START in readme and "robots" in documents:
+        readme = _replace_between(readme, ROBOTS_START, ROBOTS_END,
+                                  "\n".join(robots_table(documents["robots"]["headline"])))
+    return readme
+
+
+def _replace_between(text: str, start_marker: str, end_marker: str, body: str) -> str:
+    start, end = text.find(start_marker), text.find(end_marker)
     if start < 0 or end < start:
-        raise ValueError(f"README: expected the markers {RESULTS_START!r} and {RESULTS_END!r}")
-    return readme[:start + len(RESULTS_START)] + "\n" + results_table(documents) + "\n" + readme[end:]
+        raise ValueError(f"README: expected the markers {start_marker!r} and {end_marker!r}")
+    return text[:start + len(start_marker)] + "\n" + body + "\n" + text[end:]
 
 
 def write_report(benchmarks: Path, readme: Path | None = None) -> list[Path]:
