@@ -1,7 +1,8 @@
-"""The ``robogp`` command line: ``robogp demo [--robot FILE [--base-link NAME]] [--full] [--out DIR]
-[--no-meshcat]``, ``robogp bench NAME [--quick] [--config FILE] [--seeds N] [--out DIR] [--resume]
-[--workers N] [--ray ADDRESS] [--no-peer-runs]``, ``robogp mcpilco TASK.yaml [--out DIR] [--seed S]
-[--resume]`` and ``robogp report [--benchmarks DIR] [--readme FILE]``."""
+"""The ``robogp`` command line: ``robogp demo [--robot FILE [--base-link NAME]] [--quick | --full |
+--config FILE] [--out DIR] [--no-meshcat] [--quiet]``, ``robogp bench NAME [--quick] [--config FILE]
+[--seeds N] [--out DIR] [--resume] [--quiet] [--workers N] [--ray ADDRESS] [--no-peer-runs]``,
+``robogp mcpilco TASK.yaml [--out DIR] [--seed S] [--resume]`` and ``robogp report [--benchmarks DIR]
+[--readme FILE]``. Every command's ``--help`` lists its options."""
 
 from __future__ import annotations
 
@@ -15,48 +16,71 @@ from robogp.diagrams.benches.harness import BENCHES, BenchOptions, run_bench
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="robogp", description=__doc__)
+    parser = argparse.ArgumentParser(prog="robogp", description="Gaussian-process robot models as Drake "
+                                     "systems: the demo, the benchmarks, their results page, MC-PILCO on a "
+                                     "task file. 'robogp COMMAND --help' lists a command's options.")
     commands = parser.add_subparsers(dest="command", required=True)
-    demo = commands.add_parser("demo", help="run the UR10 (or --robot's) and cart-pole demos and write DIR/report.md")
-    demo.add_argument("--robot", type=Path, default=None,
+    demo = commands.add_parser("demo", help="run the UR10 (or --robot's) and cart-pole demos and write DIR/report.md",
+                               description="Runs the UR10 (or --robot's) demo and the cart-pole's, writes "
+                                           "DIR/report.md, DIR/demo.json and the config run as DIR/demo.config.yaml.")
+    demo.add_argument("--robot", type=Path, default=None, metavar="FILE.urdf",
                       help="URDF of a fixed-base serial arm to run the arm demo on (then no cart-pole)")
-    demo.add_argument("--base-link", default=None, help="the --robot link welded to the world")
-    demo.add_argument("--full", action="store_true", help="thesis-size settings instead of the quick ones")
-    demo.add_argument("--out", type=Path, default=Path("results"), help="output folder")
-    demo.add_argument("--no-meshcat", action="store_true", help="skip the Meshcat recordings")
+    demo.add_argument("--base-link", default=None, metavar="NAME",
+                      help="the --robot link welded to the world (default: the file's weld, else its first link)")
+    size = demo.add_mutually_exclusive_group()
+    size.add_argument("--quick", action="store_true",
+                      help="the default: a few minutes, the shipped configs/demo_quick.yaml")
+    size.add_argument("--full", action="store_true",
+                      help="thesis-size settings (DemoConfig's defaults; many times longer)")
+    size.add_argument("--config", type=Path, default=None, metavar="FILE.yaml",
+                      help="a DemoConfig as YAML (arm: RobotDemoConfig, cartpole: CartPoleDemoConfig; SI units, "
+                           "rad, A; fields not given keep the full values, or the quick ones under "
+                           "arm: {quick: true}), e.g. a DIR/demo.config.yaml written before")
+    demo.add_argument("--out", type=Path, default=Path("results"), metavar="DIR",
+                      help="output folder (default: results)")
+    demo.add_argument("--no-meshcat", action="store_true", help="skip the Meshcat recordings (HTML pages)")
+    demo.add_argument("--quiet", action="store_true", help="print nothing: no progress bars, no summary")
     bench = commands.add_parser("bench", help="run a benchmark and write DIR/NAME.json")
-    bench.add_argument("name", choices=sorted(BENCHES))
+    bench.add_argument("name", choices=sorted(BENCHES), metavar="NAME",
+                       help=f"the benchmark: one of {', '.join(sorted(BENCHES))} (its protocol and units: the "
+                            "docstring of its module in robogp.diagrams.benches)")
     bench.add_argument("--quick", action="store_true",
                        help="smoke-test size (about a minute): the shipped configs/NAME_quick.yaml")
     bench.add_argument("--config", type=Path, default=None, metavar="FILE.yaml",
                        help="the bench's config dataclass as YAML (fields not given keep the "
                             "protocol's values; units in each bench's docstring); the config "
                             "run is written beside the JSON as NAME.config.yaml")
-    bench.add_argument("--seeds", type=_positive_int, default=None,
+    bench.add_argument("--seeds", type=_positive_int, default=None, metavar="N",
                        help="Monte Carlo runs per configuration (default: the protocol's)")
-    bench.add_argument("--out", type=Path, default=Path("bench_out"), help="output folder")
+    bench.add_argument("--out", type=Path, default=Path("bench_out"), metavar="DIR",
+                       help="output folder (default: bench_out)")
     bench.add_argument("--resume", action="store_true",
                        help="reuse the finished runs stored in the output folder")
     bench.add_argument("--quiet", action="store_true", help="no progress bars")
-    bench.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1,
-                       help="processes running Monte Carlo runs in parallel (default: the cores)")
+    bench.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1, metavar="N",
+                       help="processes running Monte Carlo runs in parallel (default: the cores, "
+                            f"{os.cpu_count() or 1} here)")
     bench.add_argument("--ray", metavar="ADDRESS", default=None,
-                       help="run the Monte Carlo runs on a Ray cluster: an address, 'auto', or "
-                            "'local' for Ray's local mode (pip install 'robogp[ray]')")
+                       help="run the Monte Carlo runs on Ray: a cluster's address, 'auto' (the "
+                            "cluster running on this machine), or 'local' (a private instance of "
+                            "--workers CPUs, even beside a running cluster); pip install 'robogp[ray]'")
     bench.add_argument("--no-peer-runs", action="store_true",
                        help="summarise only the stored runs of a peer baseline (mcpilco's TorchRL "
                             "PILCO) instead of running the missing ones")
     report = commands.add_parser("report", help="write DIR/README.md (and the README's results "
                                                 "table) from the bench JSON in DIR")
-    report.add_argument("--benchmarks", type=Path, default=Path("benchmarks"),
+    report.add_argument("--benchmarks", type=Path, default=Path("benchmarks"), metavar="DIR",
                         help="folder of the committed bench JSON files (default: benchmarks)")
-    report.add_argument("--readme", type=Path, default=None,
+    report.add_argument("--readme", type=Path, default=None, metavar="FILE",
                         help="a README.md whose results table to rewrite (default: none)")
     mcpilco = commands.add_parser("mcpilco", help="learn a policy for a task file with MC-PILCO "
                                                   "and write DIR/mcpilco.json")
-    mcpilco.add_argument("task", type=Path, help="task YAML (model, period, limits, cost, ...)")
-    mcpilco.add_argument("--out", type=Path, default=Path("mcpilco_out"), help="output folder")
-    mcpilco.add_argument("--seed", type=int, default=0, help="the learner's seed")
+    mcpilco.add_argument("task", type=Path, metavar="TASK.yaml",
+                         help="task file: the model, period [s], input limits, cost, learner "
+                              "schedule, ... (SI units; models/mcpilco/tasks/*.yaml)")
+    mcpilco.add_argument("--out", type=Path, default=Path("mcpilco_out"), metavar="DIR",
+                         help="output folder (default: mcpilco_out)")
+    mcpilco.add_argument("--seed", type=int, default=0, metavar="S", help="the learner's seed (default: 0)")
     mcpilco.add_argument("--resume", action="store_true",
                          help="continue from the checkpoints in DIR/checkpoints")
     return parser
@@ -67,9 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     command = shlex.join(["robogp", *argv])
     if args.command == "demo":
-        from robogp.diagrams.demo.run import DemoOptions, run_demo  # imports Drake: not for --help
-        options = DemoOptions(not args.full, args.out, not args.no_meshcat, robot=args.robot, base_link=args.base_link)
-        print(f"wrote {run_demo(options, command)}")
+        run_demo_command(args, command)
         return 0
     if args.command == "report":
         from robogp.diagrams.benches.report import write_report
@@ -91,6 +113,15 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     print(f"wrote {path}")
     return 0
+
+
+def run_demo_command(args: argparse.Namespace, command: str) -> None:
+    """``robogp demo``: its config (--config's file, --full's defaults, else the shipped
+    quick one) run with the folder, robot and output options."""
+    from robogp.diagrams.demo.run import QUICK_CONFIG, DemoConfig, DemoOptions, load_demo_config, run_demo  # Drake
+    config = DemoConfig() if args.full else load_demo_config(args.config or QUICK_CONFIG)
+    run_demo(DemoOptions(config.arm.quick, args.out, not args.no_meshcat, config.arm, config.cartpole,
+                         robot=args.robot, base_link=args.base_link, quiet=args.quiet), command)
 
 
 def _positive_int(text: str) -> int:

@@ -14,8 +14,6 @@ hands the joint references to the GPKinematicController, which drives the arm to
 target poses one after the other; the camera measures the poses reached.
 """
 
-from __future__ import annotations
-
 from dataclasses import dataclass
 
 import numpy as np

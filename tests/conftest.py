@@ -1,8 +1,11 @@
 """Shared test fixtures."""
 
+import contextlib
+import io
 import json
 import re
 from dataclasses import replace
+from pathlib import Path
 
 import pytest
 import torch
@@ -61,12 +64,20 @@ def tiny_ur10_demo_config() -> UR10DemoConfig:
 
 
 @pytest.fixture(scope="session")
-def demo_document(tmp_path_factory):
-    """One `run_demo` (TINY_UR10_DEMO, the quick cart-pole, Meshcat on) for every demo test:
-    (the demo.json document, the results folder)."""
+def demo_run(tmp_path_factory) -> tuple[dict, Path, str, str]:
+    """One `run_demo` (TINY_UR10_DEMO, the quick cart-pole, Meshcat on, not quiet) for every
+    demo test: (the demo.json document, the results folder, what it wrote to stdout, to stderr)."""
     previous = torch.get_num_threads()
     torch.set_num_threads(1)
     out = tmp_path_factory.mktemp("demo")
-    report = run_demo(DemoOptions(quick=True, out=out, arm=TINY_UR10_DEMO))
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        report = run_demo(DemoOptions(quick=True, out=out, arm=TINY_UR10_DEMO))
     torch.set_num_threads(previous)
-    return json.loads((report.parent / "demo.json").read_text()), out
+    return json.loads((report.parent / "demo.json").read_text()), out, stdout.getvalue(), stderr.getvalue()
+
+
+@pytest.fixture(scope="session")
+def demo_document(demo_run) -> tuple[dict, Path]:
+    """The session's `demo_run`: (the demo.json document, the results folder)."""
+    return demo_run[:2]

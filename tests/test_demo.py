@@ -6,20 +6,79 @@ from pathlib import Path
 
 import pytest
 
+from robogp.diagrams.benches.harness import load_config
 from robogp.diagrams.cli import build_parser
-from robogp.diagrams.demo.run import SECTIONS, DemoOptions, run_demo
+from robogp.diagrams.demo.cartpole import CartPoleDemoConfig
+from robogp.diagrams.demo.config import RobotDemoConfig
+from robogp.diagrams.demo.run import QUICK_CONFIG, SECTIONS, DemoConfig, DemoOptions, load_demo_config, run_demo
 
 
 def test_the_demo_command_line_defaults_to_quick_into_results():
     args = build_parser().parse_args(["demo"])
-    assert (args.full, args.out, args.no_meshcat) == (False, Path("results"), False)
-    args = build_parser().parse_args(["demo", "--full", "--out", "elsewhere", "--no-meshcat"])
-    assert (args.full, args.out, args.no_meshcat) == (True, Path("elsewhere"), True)
+    assert (args.full, args.config, args.out, args.no_meshcat, args.quiet) == (False, None, Path("results"), False,
+                                                                               False)
+    args = build_parser().parse_args(["demo", "--full", "--out", "elsewhere", "--no-meshcat", "--quiet"])
+    assert (args.full, args.out, args.no_meshcat, args.quiet) == (True, Path("elsewhere"), True, True)
     assert (args.robot, args.base_link) == (None, None)
-    args = build_parser().parse_args(["demo", "--robot", "arm.urdf", "--base-link", "base"])
-    assert (args.robot, args.base_link) == (Path("arm.urdf"), "base")
-    with pytest.raises(SystemExit):
-        build_parser().parse_args(["demo", "--seeds", "3"])
+    args = build_parser().parse_args(["demo", "--robot", "arm.urdf", "--base-link", "base", "--config", "c.yaml"])
+    assert (args.robot, args.base_link, args.config) == (Path("arm.urdf"), "base", Path("c.yaml"))
+    for wrong in (["--seeds", "3"], ["--quick", "--full"], ["--full", "--config", "c.yaml"]):
+        with pytest.raises(SystemExit):
+            build_parser().parse_args(["demo", *wrong])
+
+
+def test_the_shipped_quick_config_is_the_quick_demo():
+    assert QUICK_CONFIG.is_file()
+    assert load_demo_config(QUICK_CONFIG) == DemoConfig(RobotDemoConfig(quick=True), CartPoleDemoConfig(quick=True))
+
+
+def test_a_config_file_takes_the_quick_or_full_values_for_what_it_omits(tmp_path):
+    path = tmp_path / "demo.yaml"
+    path.write_text("arm:\n  quick: true\n  seed: 3\n  hold_time: 3.0\n  kinematics: {targets: 1}\n"
+                    "cartpole:\n  runs: 2\n")
+    config = load_demo_config(path)
+    quick = RobotDemoConfig(quick=True, seed=3)
+    assert config.arm.hold_time == 3.0 and config.arm.gp_max_iter == quick.gp_max_iter
+    assert config.arm.kinematics.targets == 1 and config.arm.kinematics.seed == 3
+    assert config.arm.kinematics.camera_width == quick.kinematics.camera_width
+    assert (config.cartpole.runs, config.cartpole.quick) == (2, False)
+    path.write_text("arm:\n  hold_time: 3.0\n")
+    assert load_demo_config(path).arm == RobotDemoConfig(hold_time=3.0)
+
+
+@pytest.mark.parametrize("text, message", [("arm:\n  reflex: bogus\n", "RobotDemoConfig.reflex"),
+                                           ("arm:\n  reflx: hold\n", "reflx"),
+                                           ("cartpole: {runs: two}\n", "demo.yaml")])
+def test_a_bad_config_file_is_a_clear_value_error(tmp_path, text, message):
+    path = tmp_path / "demo.yaml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=message):
+        load_demo_config(path)
+    with pytest.raises(ValueError, match="no such file"):
+        load_demo_config(tmp_path / "missing.yaml")
+
+
+def test_the_demo_writes_the_config_it_ran_and_it_loads_back(demo_document, tiny_ur10_demo_config):
+    _, out = demo_document
+    ran = DemoConfig(tiny_ur10_demo_config, CartPoleDemoConfig(quick=True))
+    assert load_demo_config(out / "demo.config.yaml") == ran
+    assert load_config(out / "demo.config.yaml", DemoConfig) == ran
+
+
+def test_the_demo_shows_its_stages_and_ends_with_the_headline(demo_run):
+    document, out, stdout, stderr = demo_run
+    stages = ["ur10: camera frames", "ur10: training", "ur10: way-points", "ur10: targets", "ur10: push",
+              "cart-pole: swing-ups"]
+    where = [stderr.find(stage) for stage in stages]
+    assert -1 not in where and where == sorted(where), stderr[-2000:]
+    assert "100%" in stderr
+    rows = dict(re.findall(r"^(\S.*?)  +(\S.*)$", stdout, re.MULTILINE))
+    assert rows["robot"] == "ur10, 6 joints (0 prismatic)" and rows["structure"] == "identified, matches the file"
+    assert rows["report"] == str(out / "report.md")
+    assert rows["cart-pole"].startswith(f"{document['results']['cartpole']['successes']} / 3 swing-ups")
+    assert f"{1000 * document['headline']['fk_rmse_position_m']:.1f} mm" == rows["FK position RMSE"]
+    lines = stdout.strip().splitlines()
+    assert len({line.index(value) for line, value in zip(lines, rows.values())}) == 1, stdout    # aligned
 
 
 def assert_report_filled(out: Path) -> str:

@@ -44,8 +44,8 @@ class BenchOptions:
     quick: the CI smoke-test size (about a minute); seeds: Monte Carlo runs per
     configuration (None: the bench's protocol); out: output folder; resume: reuse the
     finished runs stored under ``out``; quiet: no progress bars; workers: processes
-    that run Monte Carlo runs in parallel; ray: a Ray address ("auto", "local" for Ray's
-    local mode) to run them on instead; peer_runs: run the missing runs of a peer
+    that run Monte Carlo runs in parallel; ray: a Ray address ("auto", "local" for a private
+    instance on this machine) to run them on instead; peer_runs: run the missing runs of a peer
     baseline (False: summarise only the stored ones, e.g. while a long sweep is unfinished);
     config: a YAML file of the bench's config dataclass (None: its protocol, or with
     `quick` the shipped ``configs/NAME_quick.yaml``).
@@ -120,14 +120,15 @@ def quick_config(name: str, schema: type[Config]) -> Config:
     return load_config(CONFIGS / f"{name}_quick.yaml", schema)
 
 
-def load_config(path: Path, schema: type[Config]) -> Config:
+def load_config(path: Path, schema: type[Config], defaults: Config | None = None) -> Config:
     """`schema` read from the YAML file `path` by `yaml_load_typed`; omitted fields keep
-    their defaults. Raises ValueError naming the file for a missing file or a bad field."""
+    their values in `defaults` (None: ``schema()``). Raises ValueError naming the file for
+    a missing file or a bad field."""
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"config: expected a YAML file of {schema.__name__}, got {path} (no such file)")
     try:
-        return yaml_load_typed(schema=schema, filename=str(path), defaults=schema())
+        return yaml_load_typed(schema=schema, filename=str(path), defaults=schema() if defaults is None else defaults)
     except (RuntimeError, ValueError, TypeError) as error:
         raise ValueError(f"config {path}: not a valid {schema.__name__}: {error}") from error
 

@@ -2,8 +2,8 @@
 result stored as it finishes, so that a sweep can fail in part, stop and resume.
 
 Backends: in-process (one worker), a local process pool (``workers`` > 1), or a Ray
-cluster (``ray="auto"``, an address, or ``"local"`` for Ray's own local mode; ``pip
-install robogp[ray]``). Every run executes on RUN_THREADS torch threads whatever the
+cluster (``ray="auto"``, an address, or ``"local"`` for a private instance on this
+machine; ``pip install robogp[ray]``). Every run executes on RUN_THREADS torch threads whatever the
 backend, so its numbers do not depend on how many workers ran the sweep.
 """
 

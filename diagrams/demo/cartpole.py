@@ -17,8 +17,6 @@ made the shipped policy from a bench checkpoint:
 States are [q1, q2, q̇1, q̇2] [m, rad, m/s, rad/s] (q2 = 0 hanging, ±π upright); forces in N.
 """
 
-from __future__ import annotations
-
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -30,6 +28,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from pydrake.geometry import Meshcat  # noqa: E402
 
+from robogp.diagrams.demo.progress import SILENT, DemoProgress  # noqa: E402
 from robogp.diagrams.mcpilco_cartpole import (  # noqa: E402
     CartPoleTrialConfig,
     cartpole_learner,
@@ -93,8 +92,10 @@ class CartPoleDemoConfig:
         return (QUICK_RUNS, QUICK_DURATION) if self.quick else (self.runs, self.duration)
 
 
-def run_cartpole_demo(config: CartPoleDemoConfig, out: Path, meshcat: bool = True) -> dict:
-    """Runs the policy of `config` in closed loop from `runs` initial states; writes
+def run_cartpole_demo(config: CartPoleDemoConfig, out: Path, meshcat: bool = True,
+                      progress: DemoProgress = SILENT) -> dict:
+    """Runs the policy of `config` in closed loop from `runs` initial states (shown on
+    `progress`); writes
     ``out/cartpole_swingup.png`` and, with `meshcat`, ``out/cartpole_demo.html`` (the
     first run). Returns JSON-serialisable results: success (every run upright within 10°
     for its last 1 s, the bench's criterion), successes, swing_up_time_s (mean, over the
@@ -106,10 +107,12 @@ def run_cartpole_demo(config: CartPoleDemoConfig, out: Path, meshcat: bool = Tru
     start = time.perf_counter()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    progress.stage("cart-pole: learning a policy with MC-PILCO" if config.train
+                   else f"cart-pole: the policy {config.policy}")
     policy, source = train_policy(config) if config.train else load_policy(config.policy)
     runs, duration = config.run_plan()
     viewer = Meshcat() if meshcat else None
-    trials = simulate_swing_ups(policy, runs, duration, config, viewer)
+    trials = simulate_swing_ups(policy, runs, duration, config, viewer, progress)
     if viewer is not None:
         (out / HTML_NAME).write_text(viewer.StaticHtml())
     plot_swing_ups(trials, config.period, out / FIGURE_NAME)
@@ -140,13 +143,13 @@ def train_policy(config: CartPoleDemoConfig) -> tuple[RBFPolicy, dict]:
 
 
 def simulate_swing_ups(policy: RBFPolicy, runs: int, duration: float, config: CartPoleDemoConfig,
-                       meshcat: Meshcat | None = None) -> list[Trial]:
+                       meshcat: Meshcat | None = None, progress: DemoProgress = SILENT) -> list[Trial]:
     """`runs` closed-loop runs of `duration` [s], the k-th from the initial state and
     noise of seed (config.seed, k); each Trial holds the true states (steps+1, 4). With
     `meshcat`, the first run is drawn there and its recording published (StaticHtml
-    then gives a standalone page)."""
+    then gives a standalone page); a bar of the runs on `progress`."""
     trials = []
-    for k in range(runs):
+    for k in progress.items(range(runs), "cart-pole: swing-ups", "run"):
         if k == 0 and meshcat is not None:
             meshcat.StartRecording()
             trials.append(run_cartpole_trial(_trial_config(config, duration, k), policy, meshcat))

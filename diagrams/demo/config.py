@@ -8,8 +8,6 @@ q_des thus becomes a smooth reference with consistent derivatives; tracking erro
 taken against it, and the monitor learns under references passed through it.
 """
 
-from __future__ import annotations
-
 from dataclasses import dataclass, field, fields, replace
 
 import numpy as np

@@ -74,6 +74,7 @@ from robogp.diagrams.demo.config import (
     joint_control_config,
     reference_filter_system,
 )
+from robogp.diagrams.demo.progress import SILENT, DemoProgress
 from robogp.diagrams.demo.setup import DemoRobot, demo_robot
 from robogp.diagrams.demo.training import (
     RobotDemoModels,
@@ -254,28 +255,34 @@ def _add_errors(builder, desired_state, joint_state, n: int):
 
 
 # ---------------------------------------------------------------------------- run
-def run_robot_demo(robot: DemoRobot, config: RobotDemoConfig, out: Path, meshcat: bool = True) -> dict:
-    """Trains (or loads from ``out/<name>_<hash>_demo_models``), builds and runs the demo;
-    writes the PNGs and, with `meshcat`, ``<name>_demo.html`` (StaticHtml) into `out`;
-    returns the JSON-ready metrics (figures as file names relative to `out`) with their
-    flat `headline` (`demo_headline`)."""
+def run_robot_demo(robot: DemoRobot, config: RobotDemoConfig, out: Path, meshcat: bool = True,
+                   progress: DemoProgress = SILENT) -> dict:
+    """Trains (or loads from ``out/<name>_<hash>_demo_models``), builds and runs the demo,
+    its stages shown on `progress`; writes the PNGs and, with `meshcat`, ``<name>_demo.html``
+    (StaticHtml) into `out`; returns the JSON-ready metrics (figures as file names relative
+    to `out`) with their flat `headline` (`demo_headline`)."""
     from robogp.diagrams.demo.figures import plot_fk_errors, plot_monitoring, plot_reaction, plot_tracking
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     wall = {}
     start = time.perf_counter()
-    models = train_robot_demo_models(robot, config, cache_dir=model_cache(robot, out))
+    models = train_robot_demo_models(robot, config, cache_dir=model_cache(robot, out), progress=progress)
     wall["training_s"] = time.perf_counter() - start
     viewer = Meshcat() if meshcat else None
     demo = make_robot_demo_diagram(robot, config, models, viewer)
     simulator, context = _start(demo)
+    shown = progress.simulation(simulator)
 
     start = time.perf_counter()
+    shown.stage(f"{robot.name}: way-points", demo.waypoints.duration + config.switch_rest)
     simulator.AdvanceTo(demo.waypoints.duration + config.switch_rest)
     structure, fk = _structure(robot, demo, context)
     wall["waypoints_s"] = time.perf_counter() - start
     start = time.perf_counter()
+    if fk is not None:
+        kin = config.kinematics
+        shown.stage(f"{robot.name}: targets", context.get_time() + kin.targets * kin.settle_time)
     reach = [] if fk is None else _reach_targets(robot, demo, config, simulator, structure["marker_sequence"][-1])
     wall["targets_s"] = time.perf_counter() - start
     start = time.perf_counter()
@@ -283,9 +290,11 @@ def run_robot_demo(robot: DemoRobot, config: RobotDemoConfig, out: Path, meshcat
     push = _push_now(robot, demo, config, context)
     log_period = joint_control_config(robot.spec, config).log_period
     resume_s = push.end + config.resume_delay
+    shown.stage(f"{robot.name}: push", hold_start + config.hold_time)
     advance_with_pushes(simulator, demo.plant, [push], resume_s, log_period)
     _resume(demo, context)
     simulator.AdvanceTo(hold_start + config.hold_time)
+    shown.close()
     wall["hold_and_push_s"] = time.perf_counter() - start
     figures = {}
     prefix = f"{robot.name}_demo"
@@ -305,6 +314,7 @@ def run_robot_demo(robot: DemoRobot, config: RobotDemoConfig, out: Path, meshcat
     if reach:
         figures["fk_per_target"] = plot_fk_errors(reach, out / f"{prefix}_fk_targets.png").name
     start = time.perf_counter()
+    progress.stage(f"{robot.name}: PD-only baseline on the way-points")
     pd_only = pd_only_waypoint_tracking(robot, config, demo.waypoints)
     wall["pd_only_s"] = time.perf_counter() - start
     wall["total_s"] = sum(wall.values())

@@ -14,23 +14,50 @@ results/
   cartpole_demo.html
   <arm>_<hash>_demo_models/   the arm's trained models, per its file's name and contents,
                        reused by the next run with the same config
+  demo.config.yaml     the DemoConfig it ran (``robogp demo --config`` reads it back)
 ```
-"""
 
-from __future__ import annotations
+Its config is a `DemoConfig` in YAML (`load_demo_config`); ``configs/demo_quick.yaml``,
+shipped, is the default quick size. Stages and the headline's summary go to the terminal
+through `robogp.diagrams.demo.progress`.
+"""
 
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable
 
-from robogp.diagrams.benches.harness import package_versions
+from robogp.diagrams.benches.harness import config_yaml, load_config, package_versions
 from robogp.diagrams.benches.montecarlo import json_default
 from robogp.diagrams.demo.cartpole import CartPoleDemoConfig, run_cartpole_demo
+from robogp.diagrams.demo.progress import DemoProgress
 from robogp.diagrams.demo.robot import RobotDemoConfig, robot_for_demo, run_robot_demo
 from robogp.diagrams.demo.ur10 import ur10_spec
 from robogp.diagrams.robot_file import robot_from_file
+
+QUICK_CONFIG = Path(__file__).resolve().parent / "configs" / "demo_quick.yaml"
+
+
+@dataclass
+class DemoConfig:
+    """Everything ``robogp demo`` runs, as ``--config FILE.yaml`` gives it: the arm's demo
+    (`RobotDemoConfig`, SI units) and the cart-pole's (`CartPoleDemoConfig`, unused with
+    ``--robot``). The defaults are the full sizes."""
+
+    arm: RobotDemoConfig = field(default_factory=RobotDemoConfig)
+    cartpole: CartPoleDemoConfig = field(default_factory=CartPoleDemoConfig)
+
+
+def load_demo_config(path: Path) -> DemoConfig:
+    """The DemoConfig of the YAML file `path` (`load_config`). The arm's fields that the
+    file omits take the values of ``RobotDemoConfig(quick=..., seed=...)`` for the quick and
+    seed it gives (so that ``arm: {quick: true}`` is the quick demo), the cart-pole's their
+    defaults; the arm's fields are checked as RobotDemoConfig checks them (ValueError)."""
+    given = load_config(path, DemoConfig)
+    defaults = DemoConfig(arm=RobotDemoConfig(quick=given.arm.quick, seed=given.arm.seed))
+    config = load_config(path, DemoConfig, defaults)
+    return replace(config, arm=replace(config.arm))        # replace runs RobotDemoConfig's checks
 
 
 @dataclass(frozen=True)
@@ -38,7 +65,8 @@ class DemoOptions:
     """quick: the few-minute size (the default of ``robogp demo``); out: the results
     folder; meshcat: write the Meshcat recordings; arm, cartpole: configs that replace
     the quick or full ones; robot: a URDF of the arm (None: the UR10's, and the cart-pole
-    runs too), base_link: its link welded to the world (None: the file's weld or first link)."""
+    runs too), base_link: its link welded to the world (None: the file's weld or first link);
+    quiet: nothing on the terminal (else the stages as they run and a summary at the end)."""
 
     quick: bool = True
     out: Path = Path("results")
@@ -47,27 +75,62 @@ class DemoOptions:
     cartpole: CartPoleDemoConfig | None = None
     robot: Path | None = None
     base_link: str | None = None
+    quiet: bool = False
 
 
 def run_demo(options: DemoOptions, command: str = "robogp demo") -> Path:
-    """Runs the demos, writes ``out/demo.json`` (its "headline": the arm's, `demo_headline`)
-    and ``out/report.md``; returns the report's path."""
+    """Runs the demos, writes ``out/demo.json`` (its "headline": the arm's, `demo_headline`),
+    ``out/demo.config.yaml`` (the DemoConfig run) and ``out/report.md``, and unless
+    options.quiet shows the stages and `demo_summary` on the terminal; returns the report's path."""
     options.out.mkdir(parents=True, exist_ok=True)
+    progress = DemoProgress(quiet=options.quiet)
     start = time.perf_counter()
     spec = ur10_spec() if options.robot is None else robot_from_file(options.robot, base_link=options.base_link)
-    arm = options.arm or RobotDemoConfig(quick=options.quick)
-    robot = robot_for_demo(spec, arm)
-    results = {robot.name: run_robot_demo(robot, arm, options.out, meshcat=options.meshcat)}
+    config = DemoConfig(options.arm or RobotDemoConfig(quick=options.quick),
+                        options.cartpole or CartPoleDemoConfig(quick=options.quick))
+    robot = robot_for_demo(spec, config.arm)
+    results = {robot.name: run_robot_demo(robot, config.arm, options.out, meshcat=options.meshcat,
+                                          progress=progress)}
     if options.robot is None:
-        cartpole = options.cartpole or CartPoleDemoConfig(quick=options.quick)
-        results["cartpole"] = run_cartpole_demo(cartpole, options.out, meshcat=options.meshcat)
+        results["cartpole"] = run_cartpole_demo(config.cartpole, options.out, meshcat=options.meshcat,
+                                                progress=progress)
+    (options.out / "demo.config.yaml").write_text(config_yaml(config))
     document = {"command": command, "quick": options.quick, "robot": robot.name,
                 "headline": results[robot.name]["headline"], "results": results,
                 "versions": package_versions(), "wall_time_s": time.perf_counter() - start}
     (options.out / "demo.json").write_text(json.dumps(document, indent=2, default=json_default) + "\n")
     path = options.out / "report.md"
     path.write_text(report_markdown(document))
+    progress.summary(demo_summary(document) + [("report", str(path))])
     return path
+
+
+def demo_summary(document: dict[str, Any]) -> list[tuple[str, str]]:
+    """The headline of a demo.json document as (label, value) rows for the terminal."""
+    h = document["headline"]
+    unit = "rad" if h["prismatic_joints"] == 0 else "rad or m"
+    structure = ("not identified" if not _arm(document)["structure"]["identified"]
+                 else "identified, matches the file" if h["structure_correct"] else "identified, does not match")
+    push = (f"detected after {h['push_delay_ms']:.0f} ms, flagged for {100 * h['push_held_fraction']:.0f} % of it"
+            if h["push_detected"] else "not detected")
+    rest = "" if h["reaction_rest_ms"] is None else f", at rest {h['reaction_rest_ms']:.0f} ms after the push began"
+    rows = [("robot", f"{document['robot']}, {h['joints']} joints ({h['prismatic_joints']} prismatic)"),
+            ("structure", structure),
+            ("tracking RMSE", f"{h['tracking_rmse_gip_pd']:.4f} {unit} GIP + PD, {h['tracking_rmse_pd']:.4f} PD alone"),
+            ("FK position RMSE", _millimetres(h["fk_rmse_position_m"])),
+            ("largest target error", _millimetres(h["controller_error_m"])),
+            ("push", push),
+            ("false positives", f"{h['false_positives']} in {h['collision_free_s']:.0f} s without contact"),
+            ("reaction", "switched to its reflex" + rest if h["reaction_switched"] else "did not switch")]
+    if "cartpole" in document["results"]:
+        cartpole = document["results"]["cartpole"]
+        up = "" if cartpole["swing_up_time_s"] is None else f", up after {cartpole['swing_up_time_s']:.2f} s on average"
+        rows.append(("cart-pole", f"{cartpole['successes']} / {len(cartpole['runs'])} swing-ups{up}"))
+    return rows + [("wall time", f"{document['wall_time_s']:.0f} s (training {h['training_s']:.0f} s)")]
+
+
+def _millimetres(metres: float | None) -> str:
+    return "—" if metres is None else f"{1000 * metres:.1f} mm"
 
 
 def report_markdown(document: dict[str, Any]) -> str:

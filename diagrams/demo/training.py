@@ -27,6 +27,7 @@ import torch
 from robogp.diagrams.collision_scenario import simulate_with_pushes
 from robogp.diagrams.datasets import generate_dataset
 from robogp.diagrams.demo.config import RobotDemoConfig, filtered_trajectory, joint_control_config
+from robogp.diagrams.demo.progress import SILENT, DemoProgress
 from robogp.diagrams.demo.setup import DemoRobot, demo_plant
 from robogp.diagrams.kinematics_camera import RenderedRobot
 from robogp.diagrams.robot_diagram import RobotDiagramConfig
@@ -64,6 +65,10 @@ class RobotDemoModels:
     loaded: bool = False
 
 
+# The steps of the models' training after the camera's structure, one progress bar.
+TRAINING_STEPS = ("dynamics data", "GIP fit", "monitor data", "monitor fit")
+
+
 def demo_waypoints(robot: DemoRobot, config: RobotDemoConfig) -> QuinticWaypoints:
     """The demo's way-points: config.kinematics.waypoints random points of the region, and
     five more at a time until they last config.min_waypoints_s [s]."""
@@ -81,28 +86,32 @@ def model_cache(robot: DemoRobot, out: Path) -> Path:
     return Path(out) / f"{robot.name}_{robot.file_hash[:12]}_demo_models"
 
 
-def train_robot_demo_models(robot: DemoRobot, config: RobotDemoConfig,
-                            cache_dir: Path | None = None) -> RobotDemoModels:
+def train_robot_demo_models(robot: DemoRobot, config: RobotDemoConfig, cache_dir: Path | None = None,
+                            progress: DemoProgress = SILENT) -> RobotDemoModels:
     """Trains the feed-forward and the monitor's model (module docstring) by marginal
     likelihood; with `cache_dir`, loads them from there when they were saved with the
     same config and robot, else trains and saves them there."""
     torch.set_num_threads(1)
     cached = _load_models(robot, config, cache_dir)
     if cached is not None:
+        progress.stage(f"{robot.name}: models loaded from {cache_dir}")
         return cached
     clock = {}
     start = time.perf_counter()
-    structure = camera_structure(robot, config)
+    structure = camera_structure(robot, config, progress)
     clock["structure_s"] = time.perf_counter() - start
+    steps = progress.steps(f"{robot.name}: training", TRAINING_STEPS)
     start = time.perf_counter()
     q, qd, qdd, tau = dynamics_training_data(robot, config)
     clock["dynamics_data_s"] = time.perf_counter() - start
+    steps.done()
     start = time.perf_counter()
     rows = even_subset(len(q), config.dynamics_samples)
     gip = GIPInverseDynamics(list(structure["joint_types_by_column"]), friction=True, max_iter=config.gp_max_iter,
                              train_samples=config.gp_train_samples, seed=config.seed)
     gip.fit(q[rows], qd[rows], qdd[rows], tau[rows])
     clock["gip_fit_s"] = time.perf_counter() - start
+    steps.done()
     start = time.perf_counter()
     reaching = filtered_trajectory(waypoints_with_rests(robot, config, config.seed + 200), config)
     block = GPInverseDynamicsFeedforward(gip, config.control_period)
@@ -111,17 +120,19 @@ def train_robot_demo_models(robot: DemoRobot, config: RobotDemoConfig,
                                            current_noise_std=config.current_noise_std, seed=config.seed + 200,
                                            feedforward=block, robot=robot.spec)
     clock["monitor_data_s"] = time.perf_counter() - start
+    steps.done()
     start = time.perf_counter()
     current_model, thresholds = _fit_monitor(robot, config, monitor_data)
     observer_thresholds = _fit_observer(robot, config, monitor_data)
     clock["monitor_fit_s"] = time.perf_counter() - start
+    steps.done()
     models = RobotDemoModels(gip, current_model, thresholds, observer_thresholds, structure, clock)
     if cache_dir is not None:
         _save_models(models, robot, config, Path(cache_dir))
     return models
 
 
-def camera_structure(robot: DemoRobot, config: RobotDemoConfig) -> dict:
+def camera_structure(robot: DemoRobot, config: RobotDemoConfig, progress: DemoProgress = SILENT) -> dict:
     """The structure identified (xi_t, xi_o of config.kinematics) from the rendered
     camera's frames of the demo's way-points, one every two camera periods (the arm at its
     reference); joint_types_by_column: the type of each column of q (the file's own types
@@ -131,8 +142,9 @@ def camera_structure(robot: DemoRobot, config: RobotDemoConfig) -> dict:
     q = waypoints.evaluate(np.arange(0.0, waypoints.duration, 2.0 * kin.camera_period))[0]
     rendered = RenderedRobot(lambda p: robot.spec.add_model(p, RobotDiagramConfig()), robot.marker_ids, robot.X_WC,
                              robot.camera_width, robot.camera_height)
-    frames = rendered.marker_poses(_full_positions(rendered.plant, robot, q))
-    s = identify_structure(frames.poses, q, kin.xi_t, kin.xi_o, seed=kin.seed)
+    frames = progress.items(_full_positions(rendered.plant, robot, q), f"{robot.name}: camera frames", "frame")
+    poses = np.stack([rendered.marker_poses(q_t[None]).poses[0] for q_t in frames])
+    s = identify_structure(poses, q, kin.xi_t, kin.xi_o, seed=kin.seed)
     types = list(robot.joint_types)
     if s.identified:
         for joint_type, column in zip(s.joint_types, s.joint_signals):
