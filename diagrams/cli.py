@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import shlex
 import sys
@@ -119,6 +120,8 @@ def run_demo_command(args: argparse.Namespace, command: str) -> None:
     """``robogp demo``: its config (--config's file, --full's defaults, else the shipped
     quick one) run with the folder, robot and output options."""
     from robogp.diagrams.demo.run import QUICK_CONFIG, DemoConfig, DemoOptions, load_demo_config, run_demo  # Drake
+    if args.quiet:
+        logging.getLogger("drake").setLevel(logging.WARNING)      # no "Meshcat listening at ..." either
     config = DemoConfig() if args.full else load_demo_config(args.config or QUICK_CONFIG)
     run_demo(DemoOptions(config.arm.quick, args.out, not args.no_meshcat, config.arm, config.cartpole,
                          robot=args.robot, base_link=args.base_link, quiet=args.quiet), command)

@@ -13,7 +13,7 @@ States are the plant's [positions, velocities]; inputs are its actuators', in it
 import json
 import math
 import shutil
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +29,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from robogp.models.checks import check_seed
 from robogp.models.mcpilco import (
+    LearnerSchedule,
     MCPilcoConfig,
     MCPilcoResult,
     RBFPolicy,
@@ -45,7 +46,7 @@ RESULT_NAME = "mcpilco.json"
 
 
 @dataclass
-class MCPilcoTask:
+class MCPilcoTask(LearnerSchedule):
     """A task file's fields (SI units; vectors of 2n follow the plant's state order,
     positions then velocities; m is the plant's actuator count).
 
@@ -59,8 +60,8 @@ class MCPilcoTask:
     must hold for the last hold_time [s]; wraps (n): which positions are angles that wrap
     (empty: every revolute joint without position limits); policy_span (2n, empty:
     `default_policy_span`): half-widths of the box the policy's centres start in; the
-    learner's schedule (`MCPilcoConfig`; patience and plateau 0 = off); accuracy: of the
-    error-controlled integrator of the plant.
+    learner's sizes and schedule (`LearnerSchedule`'s fields, flat in the file; patience
+    and plateau 0 or null = off); accuracy: of the error-controlled integrator of the plant.
     """
 
     model: str = ""
@@ -78,20 +79,6 @@ class MCPilcoTask:
     hold_time: float = 1.0
     wraps: list[bool] = field(default_factory=list)
     policy_span: list[float] = field(default_factory=list)
-    particles: int = 100
-    policy_units: int = 100
-    kernel: str = "rbf+mpk"
-    mpk_degree: int = 2
-    gp_max_iter: int = 200
-    gp_min_noise_std: float = 0.01
-    learning_rate: float = 0.01
-    learning_rate_decay: float = 0.9
-    steps: int = 800
-    steps_increment: int = 100
-    dropout: float = 0.25
-    check_every: int = 20
-    patience: int = 300
-    plateau: float = 0.95
     accuracy: float = 1e-8
 
     @property
@@ -102,19 +89,15 @@ class MCPilcoTask:
         return SuccessCriterion(tuple(self.target), tuple(self.success_tolerance), self.hold_time)
 
     def learner(self, seed: int = 0) -> MCPilcoConfig:
-        """The learner's config of this task for `seed`."""
+        """The learner's config of this task for `seed`: its system and schedule."""
+        schedule = {f.name: getattr(self, f.name) for f in fields(LearnerSchedule)}
         return MCPilcoConfig(
             wraps=list(self.wraps), input_limit=list(self.input_limit),
             initial_mean=list(self.initial_mean), initial_std=list(self.initial_std),
             target=list(self.target), cost_lengthscales=list(self.cost_lengthscales),
             policy_span=list(self.policy_span), period=self.period,
-            trial_duration=self.trial_duration, trials=self.trials, particles=self.particles,
-            policy_units=self.policy_units, kernel=self.kernel, mpk_degree=self.mpk_degree,
-            gp_max_iter=self.gp_max_iter, gp_min_noise_std=self.gp_min_noise_std,
-            learning_rate=self.learning_rate, learning_rate_decay=self.learning_rate_decay,
-            steps=self.steps, steps_increment=self.steps_increment, dropout=self.dropout,
-            check_every=self.check_every, patience=self.patience or None,
-            plateau=self.plateau or None, seed=seed)
+            trial_duration=self.trial_duration, trials=self.trials,
+            **{**schedule, "patience": self.patience or None, "plateau": self.plateau or None}, seed=seed)
 
 
 def shipped_task(name: str) -> Path:

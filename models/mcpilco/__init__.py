@@ -3,6 +3,7 @@ integration, particle rollouts, the RBF policy, the saturating cost, and the loo
 Algorithm 1. States are [q_1..q_n, q̇_1..q̇_n] (`StateSpace`)."""
 
 from robogp.models.mcpilco.algorithm import (
+                                             LearnerSchedule,
                                              MCPilcoConfig,
                                              MCPilcoResult,
                                              Trial,
@@ -33,7 +34,7 @@ from robogp.models.mcpilco.policy import RBFPolicy, pretrained_policy_path, read
 from robogp.models.mcpilco.rollout import initial_particles, rollout
 from robogp.models.mcpilco.space import StateSpace
 
-__all__ = ["MCPilcoConfig", "MCPilcoResult", "Trial", "checkpoint_path", "exploration_forces",
+__all__ = ["LearnerSchedule", "MCPilcoConfig", "MCPilcoResult", "Trial", "checkpoint_path", "exploration_forces",
            "latest_checkpoint", "learn_policy", "load_checkpoint", "run_mcpilco", "SaturatingCost",
            "StateCost", "SuccessCriterion", "TrialMetrics", "expected_cost", "trial_metrics",
            "SpeedIntegrationModel", "OptimisationLog", "RolloutSetup", "estimate_cost",

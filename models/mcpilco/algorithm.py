@@ -24,16 +24,10 @@ from robogp.models.mcpilco.space import StateSpace
 CHECKPOINT_FORMAT = 2
 
 
-@dataclass
-class MCPilcoConfig:
-    """MC-PILCO on a system of n positions and m inputs (thesis §5.5.1; SI units).
-
-    wraps: per position, whether it is an angle that wraps (cos and sin in the model and
-    the policy, compared modulo 2π in the cost); input_limit: per input [N or N·m];
-    initial_mean, initial_std: x0 ~ N(μ0, diag(σ0²)) (2n); target, cost_lengthscales: of
-    the saturating cost (`SaturatingCost`, 2n, 0 = ignored); policy_span: (2n) half-widths
-    of the box the policy's centres start in (`RBFPolicy`); period: sample time T_s [s];
-    trial_duration [s]; trials: policy trials after the exploration; particles: M;
+@dataclass(kw_only=True)
+class LearnerSchedule:
+    """The learner's sizes and schedule, the part of `MCPilcoConfig` that a task file
+    (`robogp.diagrams.mcpilco_task.MCPilcoTask`) sets beside its system: particles: M;
     policy_units: RBF units; kernel: "rbf+mpk" | "rbf"; mpk_degree; gp_max_iter: L-BFGS
     iterations of each GP fit; gp_min_noise_std: the floor under the GPs' noise σ_n
     [velocity units]; learning_rate and steps: Adam's for trial 1, then
@@ -42,20 +36,9 @@ class MCPilcoConfig:
     last; check_every, patience, plateau: the monitoring of each optimisation
     (`Monitoring`: the policy of the lowest Ĵ checked is kept, and it stops after
     `patience` steps without a new lowest, or re-initialises a policy stuck above
-    `plateau` × the maximum Ĵ); device: of the torch tensors; seed: of everything random
-    in the learner (the real system has its own).
+    `plateau` × the maximum Ĵ; None = off). Keyword-only.
     """
 
-    wraps: list[bool]
-    input_limit: list[float]
-    initial_mean: list[float]
-    initial_std: list[float]
-    target: list[float]
-    cost_lengthscales: list[float]
-    policy_span: list[float]
-    period: float = 0.1
-    trial_duration: float = 3.0
-    trials: int = 4
     particles: int = 100
     policy_units: int = 100
     kernel: str = "rbf+mpk"
@@ -70,6 +53,32 @@ class MCPilcoConfig:
     check_every: int = 20
     patience: int | None = 300
     plateau: float | None = 0.95
+
+
+@dataclass
+class MCPilcoConfig(LearnerSchedule):
+    """MC-PILCO on a system of n positions and m inputs (thesis §5.5.1; SI units).
+
+    wraps: per position, whether it is an angle that wraps (cos and sin in the model and
+    the policy, compared modulo 2π in the cost); input_limit: per input [N or N·m];
+    initial_mean, initial_std: x0 ~ N(μ0, diag(σ0²)) (2n); target, cost_lengthscales: of
+    the saturating cost (`SaturatingCost`, 2n, 0 = ignored); policy_span: (2n) half-widths
+    of the box the policy's centres start in (`RBFPolicy`); period: sample time T_s [s];
+    trial_duration [s]; trials: policy trials after the exploration; the sizes and
+    schedule of `LearnerSchedule` (keyword-only); device: of the torch tensors; seed: of
+    everything random in the learner (the real system has its own).
+    """
+
+    wraps: list[bool]
+    input_limit: list[float]
+    initial_mean: list[float]
+    initial_std: list[float]
+    target: list[float]
+    cost_lengthscales: list[float]
+    policy_span: list[float]
+    period: float = 0.1
+    trial_duration: float = 3.0
+    trials: int = 4
     device: str = "cpu"
     seed: int = 0
 
