@@ -2,6 +2,7 @@
 
 import json
 import re
+import shutil
 from pathlib import Path
 
 import pytest
@@ -106,6 +107,18 @@ def test_the_report_fills_every_section_from_the_two_demos(demo_document):
     assert {"fk_rmse_position_m", "controller_error_m", "push_delay_ms", "false_positives", "collision_free_s",
             "wall_s", "training_s", "push_held_fraction", "reaction_switched", "reaction_rest_ms"} <= set(headline)
     assert "switched to its reflex" in report
+
+
+@pytest.mark.slow
+def test_a_quiet_demo_prints_nothing(demo_document, tiny_ur10_demo_config, tmp_path, capsys, one_torch_thread):
+    """The session's run again (its trained models copied, so that only the simulations run), quiet."""
+    _, out = demo_document
+    for models in out.glob("*_demo_models"):
+        shutil.copytree(models, tmp_path / models.name)
+    capsys.readouterr()
+    report = run_demo(DemoOptions(quick=True, out=tmp_path, meshcat=False, arm=tiny_ur10_demo_config, quiet=True))
+    assert capsys.readouterr() == ("", "")
+    assert json.loads((report.parent / "demo.json").read_text())["results"]["ur10"]["models_loaded"]
 
 
 @pytest.mark.slow
