@@ -10,9 +10,14 @@ from typing import Any, Iterator
 
 import numpy as np
 import torch
+from numpy.typing import ArrayLike
 from threadpoolctl import threadpool_limits
 
 DEFAULT_DTYPE = torch.float64
+# An array argument of the public models: a numpy array-like (array, list, float) or a torch tensor.
+TensorLike = ArrayLike | torch.Tensor
+# A result of the public models, in the kind of their input (`like_input`).
+Array = np.ndarray | torch.Tensor
 
 
 @contextmanager
@@ -80,7 +85,7 @@ def even_subset(count: int, size: int | None) -> np.ndarray:
     return np.linspace(0, count - 1, int(size)).round().astype(np.int64)
 
 
-def stratified_subset(mask, size: int | None) -> np.ndarray:
+def stratified_subset(mask: ArrayLike, size: int | None) -> np.ndarray:
     """`size` indices of range(len(mask)), sorted: half of them (or all there are)
     evenly spaced among the True entries of `mask` (N,), the rest evenly spaced among the
     False ones; all when size is None or ≥ N."""

@@ -36,7 +36,7 @@ class Dataset:
     friction_torque: np.ndarray
     metadata: dict[str, Any] = field(default_factory=dict)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         time = np.asarray(self.time, dtype=np.float64)
         if time.ndim != 1:
             raise ValueError(f"Dataset.time: expected shape (T,), got {time.shape}")
@@ -58,7 +58,7 @@ class Dataset:
         return self.q.shape[1]
 
 
-def write_dataset(path, dataset: Dataset) -> Path:
+def write_dataset(path: str | Path, dataset: Dataset) -> Path:
     """Writes `dataset` to `path` (``.npz`` appended when missing); returns the path."""
     path = Path(path)
     if path.suffix != ".npz":
@@ -70,7 +70,7 @@ def write_dataset(path, dataset: Dataset) -> Path:
     return path
 
 
-def read_dataset(path) -> Dataset:
+def read_dataset(path: str | Path) -> Dataset:
     """Reads a file written by `write_dataset` (no pickles are loaded)."""
     with np.load(Path(path), allow_pickle=False) as archive:
         metadata = json.loads(str(archive["metadata_json"]))

@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
 @dataclass(frozen=True)
@@ -31,7 +32,7 @@ class DriveParameters:
     current_limit: np.ndarray
     num_joints: int = field(init=False)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         n = np.size(self.gear_ratio)
         for name in ("gear_ratio", "rotor_inertia", "torque_constant", "motor_damping",
                      "current_limit"):
@@ -73,7 +74,7 @@ class DriveParameters:
                                self.current_limit)
 
 
-def motor_current(drive: DriveParameters, tau, qd, qdd) -> np.ndarray:
+def motor_current(drive: DriveParameters, tau: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray:
     """Motor current i [A] that delivers the joint torque `tau` [N·m] at q̇, q̈ (4.3).
 
     i = K_eq⁻¹ (τ + K_r² J_m q̈ + K_r² B_m q̇); arrays of shape (..., n).
@@ -83,7 +84,7 @@ def motor_current(drive: DriveParameters, tau, qd, qdd) -> np.ndarray:
     return (tau + drive.reflected_inertia * qdd + drive.joint_damping * qd) / drive.current_to_torque
 
 
-def joint_torque(drive: DriveParameters, current, qd, qdd) -> np.ndarray:
+def joint_torque(drive: DriveParameters, current: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray:
     """Joint torque τ [N·m] the drive delivers to the link with current `current` [A] (4.3).
 
     τ = K_eq i − K_r² J_m q̈ − K_r² B_m q̇; arrays of shape (..., n). Inverse of motor_current.
@@ -93,7 +94,7 @@ def joint_torque(drive: DriveParameters, current, qd, qdd) -> np.ndarray:
     return drive.current_to_torque * current - drive.reflected_inertia * qdd - drive.joint_damping * qd
 
 
-def _joint_array(drive: DriveParameters, name: str, value) -> np.ndarray:
+def _joint_array(drive: DriveParameters, name: str, value: ArrayLike) -> np.ndarray:
     array = np.asarray(value, dtype=np.float64)
     if array.shape[-1:] != (drive.num_joints,):
         raise ValueError(f"{name}: expected a last dimension of {drive.num_joints} joints, "
@@ -147,7 +148,7 @@ PRISMATIC_GEAR_RATIO = 2.0 * np.pi / 0.02
 _PRISMATIC_FRAME = (200.0, 0.1, 3.0e-5, 1.0e-4)
 
 
-def drive_for_efforts(effort_limits, prismatic) -> DriveParameters:
+def drive_for_efforts(effort_limits: ArrayLike, prismatic: ArrayLike) -> DriveParameters:
     """A drive for joints of effort limits (n,) [N·m, N for prismatic joints] from the
     motor frames above; `prismatic` (n,) bool. The current limit is the effort limit over
     K_eq = K_τ K_r, so that the drive's torque limit is the effort limit."""

@@ -21,6 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
 @dataclass(frozen=True)
@@ -40,7 +41,7 @@ class FrictionParameters:
     stick_damping: np.ndarray
     stick_velocity: float = 1e-3
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         n = np.size(self.coulomb)
         for name in ("coulomb", "viscous", "breakaway", "stick_stiffness", "stick_damping"):
             value = np.asarray(getattr(self, name), dtype=np.float64).reshape(-1)
@@ -60,7 +61,7 @@ class FrictionParameters:
         return self.coulomb.size
 
 
-def stick_gains(reflected_inertia, time_step: float, frequency_ratio: float = 0.5,
+def stick_gains(reflected_inertia: ArrayLike, time_step: float, frequency_ratio: float = 0.5,
                 damping_ratio: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """Stick-spring stiffness k [N·m/rad] and damping d [N·m·s/rad] for a plant step [s].
 
@@ -82,7 +83,8 @@ def initial_memory(num_joints: int) -> np.ndarray:
     return np.concatenate([np.full(num_joints, np.nan), np.ones(num_joints), np.zeros(num_joints)])
 
 
-def friction_step(params: FrictionParameters, q, v, memory) -> tuple[np.ndarray, np.ndarray]:
+def friction_step(params: FrictionParameters, q: ArrayLike, v: ArrayLike,
+                  memory: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Friction torque τ_f [N·m] at (q, v) and the stick memory after this instant."""
     n = params.num_joints
     q, v = _joint_vector(params, "q", q), _joint_vector(params, "v", v)
@@ -108,14 +110,14 @@ def friction_step(params: FrictionParameters, q, v, memory) -> tuple[np.ndarray,
     return tau, memory
 
 
-def _joint_vector(params: FrictionParameters, name: str, value) -> np.ndarray:
+def _joint_vector(params: FrictionParameters, name: str, value: ArrayLike) -> np.ndarray:
     array = np.asarray(value, dtype=np.float64)
     if array.shape != (params.num_joints,):
         raise ValueError(f"{name}: expected shape ({params.num_joints},), got {array.shape}")
     return array
 
 
-def ur10_friction(time_step: float, reflected_inertia) -> FrictionParameters:
+def ur10_friction(time_step: float, reflected_inertia: ArrayLike) -> FrictionParameters:
     """UR10 joint friction (plausible values, joint side), stick spring sized for `time_step`.
 
     F_k = 9, 9, 6, 3, 3, 3 N·m; F_s = 1.3 F_k; F_v = 4, 4, 3, 1, 1, 1 N·m·s/rad — holding
@@ -128,7 +130,7 @@ def ur10_friction(time_step: float, reflected_inertia) -> FrictionParameters:
                               stick_damping=damping)
 
 
-def scara_friction(time_step: float, reflected_inertia) -> FrictionParameters:
+def scara_friction(time_step: float, reflected_inertia: ArrayLike) -> FrictionParameters:
     """SCARA joint friction (plausible): F_k = 2, 1.5 N·m, 15 N, 0.3 N·m; F_s = 1.3 F_k."""
     coulomb = np.array([2.0, 1.5, 15.0, 0.3])
     stiffness, damping = stick_gains(reflected_inertia, time_step)
@@ -137,8 +139,8 @@ def scara_friction(time_step: float, reflected_inertia) -> FrictionParameters:
                               stick_damping=damping)
 
 
-def effort_scaled_friction(effort_limits, velocity_limits, prismatic, time_step: float,
-                           reflected_inertia) -> FrictionParameters:
+def effort_scaled_friction(effort_limits: ArrayLike, velocity_limits: ArrayLike, prismatic: ArrayLike,
+                           time_step: float, reflected_inertia: ArrayLike) -> FrictionParameters:
     """Plausible friction of joints from their effort (n,) [N·m or N] and velocity (n,)
     [rad/s or m/s] limits, stick spring sized for `time_step`: F_k = c √effort (c = 0.5
     revolute, 1.0 prismatic, in the units of the effort, a fit to the UR10's and the

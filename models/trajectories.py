@@ -18,13 +18,28 @@ prismatic joint]; after `duration` it holds its last position at rest.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Protocol
 
 import numpy as np
+from numpy.typing import ArrayLike
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, JacobianWrtVariable
 from scipy.interpolate import CubicSpline
 
 from robogp.models.checks import check_seed
+
+
+class JointTrajectory(Protocol):
+    """What a diagram follows (the module docstring): `SumOfSinusoids`, `QuinticWaypoints`,
+    `SplineTrajectory`, or any object with these members."""
+
+    @property
+    def num_joints(self) -> int: ...
+
+    @property
+    def duration(self) -> float: ...
+
+    def evaluate(self, times: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
 
 
 @dataclass(frozen=True)
@@ -36,7 +51,7 @@ class SumOfSinusoids:
     angular_velocities: np.ndarray
     phases: np.ndarray
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         offset = np.asarray(self.offset, dtype=np.float64).reshape(-1)
         object.__setattr__(self, "offset", offset)
         for name in ("amplitudes", "angular_velocities", "phases"):
@@ -54,7 +69,7 @@ class SumOfSinusoids:
     def duration(self) -> float:
         return np.inf
 
-    def evaluate(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def evaluate(self, times: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         t = _times(times)[:, None, None]
         angle = self.angular_velocities * t + self.phases                     # (T, n, N)
         a, w = self.amplitudes, self.angular_velocities
@@ -64,7 +79,7 @@ class SumOfSinusoids:
         return q, qd, qdd
 
 
-def random_sinusoids(offset, position_std, num_sinusoids: int = 200,
+def random_sinusoids(offset: ArrayLike, position_std: ArrayLike, num_sinusoids: int = 200,
                      max_angular_velocity: float = 2.0, seed: int = 0) -> SumOfSinusoids:
     """Sum of `num_sinusoids` sinusoids a joint, ω ~ U[−ω_max, ω_max] rad/s, φ ~ U[0, 2π).
 
@@ -87,8 +102,8 @@ def random_sinusoids(offset, position_std, num_sinusoids: int = 200,
     return SumOfSinusoids(offset, amplitudes, angular_velocities, phases)
 
 
-def within_limits(trajectory: SumOfSinusoids, lower, upper, duration: float, period: float,
-                  margin: float = 0.05, velocity_limits=None) -> SumOfSinusoids:
+def within_limits(trajectory: SumOfSinusoids, lower: ArrayLike, upper: ArrayLike, duration: float, period: float,
+                  margin: float = 0.05, velocity_limits: ArrayLike | None = None) -> SumOfSinusoids:
     """`trajectory` with each joint's amplitudes scaled down, where needed, so that on
     [0, duration] (sampled every `period` [s]) it stays `margin` of the joint's range
     inside its finite limits (n,) [rad or m]: a reference that reaches a limit would
@@ -118,7 +133,7 @@ class QuinticWaypoints:
     waypoints: np.ndarray
     durations: np.ndarray
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         waypoints = np.asarray(self.waypoints, dtype=np.float64)
         durations = np.asarray(self.durations, dtype=np.float64).reshape(-1)
         if waypoints.ndim != 2 or durations.shape != (waypoints.shape[0] - 1,):
@@ -137,7 +152,7 @@ class QuinticWaypoints:
     def duration(self) -> float:
         return float(self.durations.sum())
 
-    def evaluate(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def evaluate(self, times: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         t = np.clip(_times(times), 0.0, self.duration)
         starts = np.concatenate([[0.0], np.cumsum(self.durations)])
         k = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, self.durations.size - 1)
@@ -157,7 +172,7 @@ class SplineTrajectory:
     times: np.ndarray
     positions: np.ndarray
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         times = np.asarray(self.times, dtype=np.float64)
         positions = np.asarray(self.positions, dtype=np.float64)
         if times.ndim != 1 or positions.ndim != 2 or positions.shape[0] != times.size:
@@ -175,7 +190,7 @@ class SplineTrajectory:
     def duration(self) -> float:
         return float(self.times[-1])
 
-    def evaluate(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def evaluate(self, times: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         t = _times(times)
         moving = (t <= self.duration)[:, None]
         t = np.clip(t, 0.0, self.duration)
@@ -183,7 +198,7 @@ class SplineTrajectory:
         return spline(t), moving * spline(t, 1), moving * spline(t, 2)
 
 
-def position_ik(plant: MultibodyPlant, frame: Frame, targets, q_start, *,
+def position_ik(plant: MultibodyPlant, frame: Frame, targets: ArrayLike, q_start: ArrayLike, *,
                 damping: float = 1e-2, posture_gain: float = 0.1, iterations: int = 200,
                 tolerance: float = 1e-7, restarts: int = 20, reached: float = 1e-5) -> np.ndarray:
     """Joint positions (K, n) that put the origin of `frame` at each target p_WF (K, 3) [m].
@@ -234,7 +249,7 @@ class _DampedLeastSquares:
     iterations: int
     tolerance: float
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         self.context = self.plant.CreateDefaultContext()
         self.lower = self.plant.GetPositionLowerLimits()
         self.upper = self.plant.GetPositionUpperLimits()
@@ -267,9 +282,9 @@ class _DampedLeastSquares:
             self.context, JacobianWrtVariable.kQDot, self.frame, np.zeros(3), world, world)
 
 
-def random_hemisphere_waypoints(plant: MultibodyPlant, frame: Frame, q_start, *,
-                                num_points: int = 200, center=(0.0, 0.0, 0.0),
-                                radius_range=(0.5, 1.1), max_joint_speed: float = 1.0,
+def random_hemisphere_waypoints(plant: MultibodyPlant, frame: Frame, q_start: ArrayLike, *,
+                                num_points: int = 200, center: ArrayLike = (0.0, 0.0, 0.0),
+                                radius_range: tuple[float, float] = (0.5, 1.1), max_joint_speed: float = 1.0,
                                 seed: int = 0) -> QuinticWaypoints:
     """Reaching `num_points` random points of the upper half-shell around `center` [m].
 
@@ -294,7 +309,7 @@ def random_hemisphere_waypoints(plant: MultibodyPlant, frame: Frame, q_start, *,
     return QuinticWaypoints(waypoints, durations)
 
 
-def cartesian_circle(plant: MultibodyPlant, frame: Frame, q_start, *, center,
+def cartesian_circle(plant: MultibodyPlant, frame: Frame, q_start: ArrayLike, *, center: ArrayLike,
                      radius: float = 0.3, speed: float = 0.03, revolutions: float = 1.0,
                      sample_period: float = 0.1) -> SplineTrajectory:
     """The origin of `frame` on a horizontal circle of `radius` [m] at `speed` [m/s].
@@ -316,7 +331,7 @@ def cartesian_circle(plant: MultibodyPlant, frame: Frame, q_start, *, center,
     return SplineTrajectory(times, position_ik(plant, frame, points, q_start))
 
 
-def _times(times) -> np.ndarray:
+def _times(times: ArrayLike) -> np.ndarray:
     t = np.atleast_1d(np.asarray(times, dtype=np.float64))
     if t.ndim != 1 or not np.isfinite(t).all():
         raise ValueError(f"times: expected a 1-D array of finite values [s], got shape {t.shape}")

@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+from numpy.typing import ArrayLike
 
-from robogp.models.arrays import as_tensor, like_input
+from robogp.models.arrays import Array, TensorLike, as_tensor, like_input
 
 
 class InverseDynamicsEstimator:
@@ -20,7 +21,7 @@ class InverseDynamicsEstimator:
 
     num_joints: int
 
-    def fit(self, q, qd, qdd, tau) -> "InverseDynamicsEstimator":
+    def fit(self, q: TensorLike, qd: TensorLike, qdd: TensorLike, tau: TensorLike) -> InverseDynamicsEstimator:
         """Learns τ = f(q, q̇, q̈) from N samples; returns self."""
         q, qd, qdd = self._check_inputs(q, qd, qdd)
         tau = self._check_array(tau, "tau")
@@ -30,7 +31,7 @@ class InverseDynamicsEstimator:
         self.fitted_ = True
         return self
 
-    def predict(self, q, qd, qdd):
+    def predict(self, q: TensorLike, qd: TensorLike, qdd: TensorLike) -> Array:
         """The estimated joint torques (N, n) at N samples."""
         if not getattr(self, "fitted_", False):
             raise ValueError(f"this {type(self).__name__} is not fitted yet: call "
@@ -39,7 +40,7 @@ class InverseDynamicsEstimator:
         with torch.no_grad():
             return like_input(self._predict(*tensors), q)
 
-    def predict_torque(self, x, a) -> np.ndarray:
+    def predict_torque(self, x: ArrayLike, a: ArrayLike) -> np.ndarray:
         """The torque (n,) at one sample: x = [q, q̇] (2n,), a = q̈ (n,)."""
         n = self.num_joints
         x, a = np.asarray(x, dtype=np.float64), np.asarray(a, dtype=np.float64)
@@ -48,28 +49,28 @@ class InverseDynamicsEstimator:
                              f"got shapes {x.shape} and {a.shape}")
         return self.predict(x[None, :n], x[None, n:], a[None])[0]
 
-    def _check_inputs(self, q, qd, qdd) -> tuple[torch.Tensor, ...]:
+    def _check_inputs(self, q: TensorLike, qd: TensorLike, qdd: TensorLike) -> tuple[torch.Tensor, ...]:
         q, qd, qdd = (self._check_array(v, name) for v, name in ((q, "q"), (qd, "qd"), (qdd, "qdd")))
         if not q.shape[0] == qd.shape[0] == qdd.shape[0]:
             raise ValueError(f"q, qd, qdd: expected the same number of rows, got "
                              f"{q.shape[0]}, {qd.shape[0]}, {qdd.shape[0]}")
         return q, qd, qdd
 
-    def _check_array(self, value, name: str) -> torch.Tensor:
+    def _check_array(self, value: TensorLike, name: str) -> torch.Tensor:
         tensor = as_tensor(value, name, 2).detach()
         if tensor.shape[1] != self.num_joints:
             raise ValueError(f"{name}: expected shape (N, {self.num_joints}), one column per "
                              f"joint of this estimator, got {tuple(tensor.shape)}")
         return tensor
 
-    def _fit(self, q, qd, qdd, tau) -> None:
+    def _fit(self, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor, tau: torch.Tensor) -> None:
         raise NotImplementedError
 
-    def _predict(self, q, qd, qdd) -> torch.Tensor:
+    def _predict(self, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor) -> torch.Tensor:
         raise NotImplementedError
 
 
-def nmse(tau, tau_hat) -> np.ndarray:
+def nmse(tau: ArrayLike, tau_hat: ArrayLike) -> np.ndarray:
     """Normalised mean squared error per joint, MSE / Var(τ) (§3.4): (N, n) → (n,)."""
     tau, tau_hat = np.asarray(tau, dtype=np.float64), np.asarray(tau_hat, dtype=np.float64)
     if tau.shape != tau_hat.shape or tau.ndim != 2:
@@ -78,7 +79,7 @@ def nmse(tau, tau_hat) -> np.ndarray:
     return ((tau - tau_hat) ** 2).mean(axis=0) / tau.var(axis=0)
 
 
-def gmse(tau, tau_hat) -> float:
+def gmse(tau: ArrayLike, tau_hat: ArrayLike) -> float:
     """Global mean squared error (Fig. 3.3): the sum over joints of the MSE."""
     tau, tau_hat = np.asarray(tau, dtype=np.float64), np.asarray(tau_hat, dtype=np.float64)
     return float(((tau - tau_hat) ** 2).mean(axis=0).sum())

@@ -26,16 +26,16 @@ class FEInverseDynamics(InverseDynamicsEstimator):
         self.num_joints = regressor.num_joints
         self.joint_terms = bool(joint_terms)
 
-    def _fit(self, q, qd, qdd, tau):
+    def _fit(self, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor, tau: torch.Tensor) -> None:
         phi = self._phi(q, qd, qdd)
         solution = torch.linalg.lstsq(phi.reshape(-1, phi.shape[-1]), tau.reshape(-1, 1),
                                       driver="gelsd")
         self.weights_ = solution.solution[:, 0]
 
-    def _predict(self, q, qd, qdd):
+    def _predict(self, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor) -> torch.Tensor:
         return self._phi(q, qd, qdd) @ self.weights_
 
-    def _phi(self, q, qd, qdd) -> torch.Tensor:
+    def _phi(self, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor) -> torch.Tensor:
         return regressor_matrix(self.regressor, q, qd, qdd, self.joint_terms)
 
 
@@ -48,7 +48,7 @@ class NNInverseDynamics(InverseDynamicsEstimator):
         self.num_joints, self.hidden, self.epochs = int(num_joints), int(hidden), int(epochs)
         self.batch_size, self.lr, self.seed = int(batch_size), float(lr), int(seed)
 
-    def _fit(self, q, qd, qdd, tau):
+    def _fit(self, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor, tau: torch.Tensor) -> None:
         x = torch.cat([q, qd, qdd], dim=1)
         self.x_mean_, self.x_std_ = x.mean(0), x.std(0).clamp_min(1e-9)
         self.y_mean_, self.y_std_ = tau.mean(0), tau.std(0).clamp_min(1e-9)
@@ -64,7 +64,7 @@ class NNInverseDynamics(InverseDynamicsEstimator):
                 loss.backward()
                 solver.step()
 
-    def _predict(self, q, qd, qdd):
+    def _predict(self, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor) -> torch.Tensor:
         x = (torch.cat([q, qd, qdd], dim=1) - self.x_mean_) / self.x_std_
         return self.network_(x) * self.y_std_ + self.y_mean_
 

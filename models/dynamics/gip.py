@@ -15,7 +15,7 @@ from typing import Sequence
 import numpy as np
 import torch
 
-from robogp.models.arrays import DEFAULT_DTYPE
+from robogp.models.arrays import DEFAULT_DTYPE, Array, TensorLike
 from robogp.models.dynamics.gip_gram import GIPProduct
 from robogp.models.kernels import MPK, Kernel
 
@@ -36,7 +36,8 @@ def velocity_products(qd: torch.Tensor) -> torch.Tensor:
     return qd[:, rows] * qd[:, cols]
 
 
-def gip_features(q, qd, qdd, joint_types: Sequence[str]):
+def gip_features(q: TensorLike, qd: TensorLike, qdd: TensorLike,
+                 joint_types: Sequence[str]) -> Array:
     """x̄ of (3.8): [cos q_r, sin q_r, q_p, q̇_v, q̈] for q, q̇, q̈ (N, n) [rad or m, per s,
     per s²]; torch (kept differentiable) or numpy (computed in numpy), answered in the
     kind of q."""
@@ -55,8 +56,8 @@ def gip_features(q, qd, qdd, joint_types: Sequence[str]):
                       velocity_products(velocity), acceleration], dim=1)
 
 
-def gip_kernel(joint_types: Sequence[str], position_increments=0.5,
-               dynamics_increments=1.0) -> Kernel:
+def gip_kernel(joint_types: Sequence[str], position_increments: TensorLike = 0.5,
+               dynamics_increments: TensorLike = 1.0) -> Kernel:
     """The GIP kernel (3.11) on the columns of `gip_features` for these joint types, as a
     `GIPProduct` (the fast Gram matrix of a `Product` of MPKs).
 

@@ -17,8 +17,11 @@ loops instead (about 2× faster at N = 4000); the torch chain serves other devic
 
 from __future__ import annotations
 
+from typing import Any, Callable, Iterator, Sequence
+
 import numpy as np
 import torch
+from torch.autograd.function import FunctionCtx
 
 from robogp.models.dynamics import gip_gram_cpu
 from robogp.models.kernels import MPK, Product
@@ -42,12 +45,12 @@ def monomial_expansion(factor: MPK, x: torch.Tensor) -> tuple[torch.Tensor, torc
 BLOCK_ENTRIES = 1 << 18  # entries of K (2 MiB) evaluated at once: a factor's block stays in cache
 
 
-def _block_rows(shape) -> int:
+def _block_rows(shape: tuple[int, int] | torch.Size) -> int:
     """Rows of a block of K (N, N'): BLOCK_ENTRIES / N', at least one, at most N."""
     return max(1, min(shape[0], BLOCK_ENTRIES // max(1, shape[1])))
 
 
-def _blocks(shape, symmetric: bool):
+def _blocks(shape: tuple[int, int] | torch.Size, symmetric: bool) -> Iterator[tuple[slice, int]]:
     """(rows, width) of each block of K (N, N'): `_block_rows` rows, all N' columns, or
     for a symmetric K only the columns up to the block's last row (its lower triangle)."""
     step = _block_rows(shape)
@@ -56,7 +59,7 @@ def _blocks(shape, symmetric: bool):
         yield slice(start, stop), (stop if symmetric else shape[1])
 
 
-def _scratch(like: torch.Tensor, shape):
+def _scratch(like: torch.Tensor, shape: tuple[int, int] | torch.Size) -> Callable[[int, int], torch.Tensor]:
     """A buffer of `_block_rows` × N' entries: a function (rows, width) → a contiguous
     view of that shape."""
     flat = like.new_empty(_block_rows(shape) * shape[1])
@@ -68,11 +71,12 @@ def _uses_compiled(*tensors: torch.Tensor) -> bool:
     return all(t.device.type == "cpu" for t in tensors)
 
 
-def _packed(left, right, weights):
+def _packed(left: Sequence[torch.Tensor], right: Sequence[torch.Tensor], weights: Sequence[torch.Tensor]
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The factors side by side for `gip_gram_cpu`, each padded with zero columns to a
     multiple of 4: A (N, M), Bᵀ (M, N'), offsets (F + 1,), v (M,) as numpy, and the
     indices of the unpadded columns (Σ M_f,)."""
-    def pad(t):
+    def pad(t: torch.Tensor) -> torch.Tensor:
         return torch.nn.functional.pad(t.detach(), (0, -t.shape[-1] % 4))
     a = torch.cat([pad(t) for t in left], dim=1).numpy()
     b_t = np.ascontiguousarray(torch.cat([pad(t) for t in right], dim=1).numpy().T)
@@ -82,7 +86,8 @@ def _packed(left, right, weights):
     return np.ascontiguousarray(a), b_t, offsets, torch.cat(padded).numpy(), kept
 
 
-def _chain_forward(left, right, weights, symmetric=False) -> torch.Tensor:
+def _chain_forward(left: Sequence[torch.Tensor], right: Sequence[torch.Tensor], weights: Sequence[torch.Tensor],
+                   symmetric: bool = False) -> torch.Tensor:
     """Π_f (left_f ∘ weights_f) right_fᵀ (N, N'): compiled on the CPU, else
     `_block_rows` rows at a time; when symmetric (right is left), only the lower
     triangle's blocks, then mirrored."""
@@ -105,7 +110,9 @@ def _chain_forward(left, right, weights, symmetric=False) -> torch.Tensor:
     return result
 
 
-def _chain_weight_gradients(left, right, weights, grad, symmetric=False) -> list[torch.Tensor]:
+def _chain_weight_gradients(left: Sequence[torch.Tensor], right: Sequence[torch.Tensor],
+                            weights: Sequence[torch.Tensor], grad: torch.Tensor,
+                            symmetric: bool = False) -> list[torch.Tensor]:
     """Σ_ij G_ij ∂K_ij/∂v_f for every f, K = `_chain_forward`, G = grad (N, N'), by blocks
     of `_block_rows`: the factors and their prefix products are recomputed per block. A
     symmetric K needs only its lower triangle, weighted by G_ij + G_ji below the diagonal
@@ -148,14 +155,14 @@ class _InnerProductChain(torch.autograd.Function):
     factors by blocks."""
 
     @staticmethod
-    def forward(ctx, count, symmetric, *tensors):
+    def forward(ctx: FunctionCtx, count: int, symmetric: bool, *tensors: torch.Tensor) -> torch.Tensor:
         left, right, weights = tensors[:count], tensors[count:2 * count], tensors[2 * count:]
         ctx.count, ctx.symmetric = count, symmetric
         ctx.save_for_backward(*tensors)
         return _chain_forward(left, right, weights, symmetric)
 
     @staticmethod
-    def backward(ctx, grad):
+    def backward(ctx: FunctionCtx, grad: torch.Tensor) -> tuple[torch.Tensor | None, ...]:
         count, saved = ctx.count, ctx.saved_tensors
         grads = _chain_weight_gradients(saved[:count], saved[count:2 * count], saved[2 * count:], grad,
                                         ctx.symmetric)
@@ -185,12 +192,12 @@ class GIPProduct(Product):
                              f"{[type(k).__name__ for k in kernels]}")
         super().__init__(*kernels)
 
-    def forward(self, x1, x2, diag=False):
+    def forward(self, x1: torch.Tensor, x2: torch.Tensor, diag: bool = False) -> torch.Tensor:
         if diag or x1.requires_grad or x2.requires_grad:
             return super().forward(x1, x2, diag)
         left, weights = zip(*(monomial_expansion(k, x1) for k in self.kernels))
         right = None if x2 is x1 else [monomial_expansion(k, x2)[0] for k in self.kernels]
         return inner_product_chain(list(left), right, list(weights))
 
-    def spec(self):
+    def spec(self) -> dict[str, Any]:
         return {**super().spec(), "type": "GIPProduct"}

@@ -19,7 +19,8 @@ BLOCK = 512   # columns of K a pass: that block of Bᵀ (M × 4 KiB) stays in L2
 
 
 @numba.njit(fastmath=True, boundscheck=False, cache=True)
-def chain_gram(left, right_t, offsets, weights, symmetric, block, out):
+def chain_gram(left: np.ndarray, right_t: np.ndarray, offsets: np.ndarray, weights: np.ndarray, symmetric: bool,
+               block: int, out: np.ndarray) -> None:
     """out (N, N') = Π_f (A_f ∘ v_f) B_fᵀ, `block` columns a pass; symmetric (Bᵀ is
     Aᵀ): the lower triangle, then mirrored."""
     rows, columns = left.shape[0], right_t.shape[1]
@@ -37,7 +38,8 @@ def chain_gram(left, right_t, offsets, weights, symmetric, block, out):
 
 
 @numba.njit(fastmath=True, boundscheck=False, cache=True)
-def chain_weight_gradients(left, right_t, offsets, weights, grad, symmetric, block):
+def chain_weight_gradients(left: np.ndarray, right_t: np.ndarray, offsets: np.ndarray, weights: np.ndarray,
+                           grad: np.ndarray, symmetric: bool, block: int) -> np.ndarray:
     """Σ_ij G_ij ∂K_ij/∂v_m (M,) for K = `chain_gram`, G = grad (N, N'); symmetric: over
     the lower triangle with G_ij + G_ji below the diagonal (K_ij = K_ji)."""
     rows, columns = left.shape[0], right_t.shape[1]
@@ -76,19 +78,20 @@ def chain_weight_gradients(left, right_t, offsets, weights, grad, symmetric, blo
 
 
 @numba.njit(fastmath=True, boundscheck=False, cache=True)
-def _scale(scaled, a, weights):
+def _scale(scaled: np.ndarray, a: np.ndarray, weights: np.ndarray) -> None:
     for m in range(a.shape[0]):
         scaled[m] = a[m] * weights[m]
 
 
 @numba.njit(fastmath=True, boundscheck=False, cache=True)
-def _multiply(product, factor, size):
+def _multiply(product: np.ndarray, factor: np.ndarray, size: int) -> None:
     for j in range(size):
         product[j] *= factor[j]
 
 
 @numba.njit(fastmath=True, boundscheck=False, cache=True)
-def _factor(product, scratch, right_t, start, stop, first, last, scaled, assign):
+def _factor(product: np.ndarray, scratch: np.ndarray, right_t: np.ndarray, start: int, stop: int, first: int,
+            last: int, scaled: np.ndarray, assign: bool) -> None:
     """k_j = Σ_{m=start..stop} scaled[m] Bᵀ[m, first + j] for j < last − first, four
     rows of Bᵀ a pass (stop − start a multiple of 4): product = k (assign) or
     product *= k, with the partial sums of a multiply in scratch."""
@@ -114,7 +117,8 @@ def _factor(product, scratch, right_t, start, stop, first, last, scaled, assign)
 
 
 @numba.njit(fastmath=True, boundscheck=False, cache=True)
-def _accumulate(gradients, a, product, right_t, start, stop, first, last):
+def _accumulate(gradients: np.ndarray, a: np.ndarray, product: np.ndarray, right_t: np.ndarray, start: int,
+                stop: int, first: int, last: int) -> None:
     """gradients[m] += a[m] Σ_j product[j] Bᵀ[m, first + j] for m = start..stop (a
     multiple of 4 apart), four rows a pass."""
     size = last - first
@@ -135,7 +139,7 @@ def _accumulate(gradients, a, product, right_t, start, stop, first, last):
 
 
 @numba.njit(boundscheck=False, cache=True)
-def _mirror_lower(matrix, tile=32):
+def _mirror_lower(matrix: np.ndarray, tile: int = 32) -> None:
     """The lower triangle of a square array copied onto its upper one, by tiles."""
     n = matrix.shape[0]
     for top in range(0, n, tile):

@@ -23,6 +23,7 @@ from typing import Sequence
 import numba
 import numpy as np
 import torch
+from numpy.typing import ArrayLike
 
 from robogp.models.arrays import even_subset
 from robogp.models.dynamics.base import InverseDynamicsEstimator
@@ -51,7 +52,7 @@ class GPInverseDynamics(InverseDynamicsEstimator):
         self.max_iter, self.restarts = max_iter, restarts
         self.train_samples, self.seed = train_samples, seed
 
-    def _designs(self, q, qd, qdd) -> list[torch.Tensor]:
+    def _designs(self, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor) -> list[torch.Tensor]:
         raise NotImplementedError
 
     def _kernel(self, design: torch.Tensor) -> Kernel:
@@ -63,7 +64,7 @@ class GPInverseDynamics(InverseDynamicsEstimator):
                 "max_iter": self.max_iter, "restarts": self.restarts,
                 "train_samples": self.train_samples, "seed": self.seed}
 
-    def save(self, directory) -> Path:
+    def save(self, directory: str | Path) -> Path:
         """Writes the fitted estimator to `directory` (created): ``estimator.json`` (type,
         options, output offset and scale) and ``gp<k>.pt`` per GP (`ExactGP.save`)."""
         if not getattr(self, "fitted_", False):
@@ -78,7 +79,7 @@ class GPInverseDynamics(InverseDynamicsEstimator):
             gp.save(directory / f"gp{k}.pt")
         return directory
 
-    def _restore(self, meta: dict, directory: Path) -> "GPInverseDynamics":
+    def _restore(self, meta: dict, directory: Path) -> GPInverseDynamics:
         self.offset_ = torch.as_tensor(meta["offset"], dtype=torch.float64)
         self.scale_ = torch.as_tensor(meta["scale"], dtype=torch.float64)
         self.gps_ = [ExactGP.load(directory / f"gp{k}.pt") for k in range(meta["gps"])]
@@ -87,7 +88,7 @@ class GPInverseDynamics(InverseDynamicsEstimator):
 
     centre_targets = True       # False: the prior mean stays zero on the torques themselves
 
-    def _fit(self, q, qd, qdd, tau):
+    def _fit(self, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor, tau: torch.Tensor) -> None:
         self.offset_ = tau.mean(dim=0) if self.centre_targets else torch.zeros_like(tau[0])
         self.scale_ = (tau - self.offset_).square().mean(dim=0).sqrt().clamp_min(1e-12)
         targets = (tau - self.offset_) / self.scale_
@@ -102,7 +103,7 @@ class GPInverseDynamics(InverseDynamicsEstimator):
             x[rows], y[rows], restarts=self.restarts, seed=self.seed, max_iter=self.max_iter)
         return gp if rows.numel() == x.shape[0] else gp.condition_on(x, y)
 
-    def _predict(self, q, qd, qdd):
+    def _predict(self, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor) -> torch.Tensor:
         designs = self._designs(q, qd, qdd)
         means = [gp.predict(x, return_var=False) for gp, x in zip(self.gps_, designs)]
         mean = means[0] if len(means) == 1 else torch.stack(means, dim=1)
@@ -116,23 +117,23 @@ class GIPInverseDynamics(GPInverseDynamics):
     joint can learn viscous and Coulomb friction (an option: (3.8) has neither).
     """
 
-    def __init__(self, joint_types: Sequence[str], *, friction: bool = False, **options):
+    def __init__(self, joint_types: Sequence[str], *, friction: bool = False, **options: float | None):
         self.joint_types = check_joint_types(joint_types)
         self.friction = bool(friction)
         super().__init__(len(self.joint_types), **options)
 
-    def _options(self):
+    def _options(self) -> dict:
         return {**super()._options(), "joint_types": list(self.joint_types), "friction": self.friction}
 
-    def _designs(self, q, qd, qdd):
+    def _designs(self, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor) -> list[torch.Tensor]:
         features = gip_features(q, qd, qdd, self.joint_types)
         return [torch.cat([features, friction_features(qd)], dim=1) if self.friction else features]
 
-    def _fit(self, q, qd, qdd, tau):
+    def _fit(self, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor, tau: torch.Tensor) -> None:
         super()._fit(q, qd, qdd, tau)
         self._cache_mean()
 
-    def _restore(self, meta, directory):
+    def _restore(self, meta: dict, directory: Path) -> GIPInverseDynamics:
         super()._restore(meta, directory)
         self._cache_mean()
         return self
@@ -146,14 +147,14 @@ class GIPInverseDynamics(GPInverseDynamics):
         self._pairs = tuple(np.asarray(index, dtype=np.int64) for index in np.triu_indices(self.num_joints))
         self._row = np.zeros(self._mean._padded.size - 2)
 
-    def _row_features(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+    def _row_features(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray | None:
         """The design row of one sample (`gip_features`, then the friction features), in a
         buffer that the next call overwrites; None unless q, q̇, q̈ are finite."""
         finite = design_row(q, qd, qdd, self._revolute, self._prismatic, *self._pairs, self.friction,
                             VELOCITY_SCALE, self._row)
         return self._row if finite else None
 
-    def predict_torque(self, x, a) -> np.ndarray:
+    def predict_torque(self, x: ArrayLike, a: ArrayLike) -> np.ndarray:
         """The torque (n,) at one sample, x = [q, q̇] (2n,), a = q̈ (n,), by the numpy
         posterior mean (`GIPMean`, compiled, no torch); equals `predict` on that row."""
         n = self.num_joints
@@ -168,7 +169,7 @@ class GIPInverseDynamics(GPInverseDynamics):
         mean += self._offset
         return mean
 
-    def _kernel(self, design):
+    def _kernel(self, design: torch.Tensor) -> Kernel:
         n = self.num_joints
         width = n * (n + 1) // 2 + n
         start = gip_feature_count(self.joint_types) - width
@@ -183,7 +184,9 @@ class GIPInverseDynamics(GPInverseDynamics):
 
 
 @numba.njit(cache=True)
-def design_row(q, qd, qdd, revolute, prismatic, pair_rows, pair_columns, friction, velocity_scale, out) -> bool:
+def design_row(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, revolute: np.ndarray, prismatic: np.ndarray,
+               pair_rows: np.ndarray, pair_columns: np.ndarray, friction: bool, velocity_scale: float,
+               out: np.ndarray) -> bool:
     """out = [cos q_r, sin q_r, q_p, q̇_i q̇_j (i ≤ j), q̈ (, q̇, tanh(q̇ / velocity_scale))] of one
     sample (`gip_features`, then `friction_features`); False, out unfinished, unless every
     input is finite."""
@@ -219,10 +222,10 @@ class RBFInverseDynamics(GPInverseDynamics):
     """Non-parametric estimator: an ARD RBF on [q, q̇, q̈], lengthscales starting at the
     inputs' standard deviations."""
 
-    def _designs(self, q, qd, qdd):
+    def _designs(self, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor) -> list[torch.Tensor]:
         return [torch.cat([q, qd, qdd], dim=1)]
 
-    def _kernel(self, design):
+    def _kernel(self, design: torch.Tensor) -> Kernel:
         return RBF(design.shape[1], lengthscales=_spread(design))
 
 
@@ -235,32 +238,32 @@ class PPInverseDynamics(GPInverseDynamics):
 
     centre_targets = False
 
-    def __init__(self, regressor: RigidBodyRegressor, *, joint_terms: bool = False, **options):
+    def __init__(self, regressor: RigidBodyRegressor, *, joint_terms: bool = False, **options: float | None):
         self.regressor = regressor
         self.joint_terms = bool(joint_terms)
         super().__init__(regressor.num_joints, **options)
 
-    def _options(self):
+    def _options(self) -> dict:
         return {**super()._options(), "joint_terms": self.joint_terms}
 
-    def _designs(self, q, qd, qdd):
+    def _designs(self, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor) -> list[torch.Tensor]:
         phi = regressor_matrix(self.regressor, q, qd, qdd, self.joint_terms)
         return [self._joint_design(q, qd, qdd, phi[:, j]) for j in range(self.num_joints)]
 
-    def _joint_design(self, q, qd, qdd, phi_j):
+    def _joint_design(self, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor, phi_j: torch.Tensor) -> torch.Tensor:
         return phi_j
 
-    def _kernel(self, design):
+    def _kernel(self, design: torch.Tensor) -> Kernel:
         return _parametric_kernel(design, active=None)
 
 
 class SPInverseDynamics(PPInverseDynamics):
     """Semi-parametric estimator (3.7): PP's linear kernel plus an RBF on [q, q̇, q̈]."""
 
-    def _joint_design(self, q, qd, qdd, phi_j):
+    def _joint_design(self, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor, phi_j: torch.Tensor) -> torch.Tensor:
         return torch.cat([q, qd, qdd, phi_j], dim=1)
 
-    def _kernel(self, design):
+    def _kernel(self, design: torch.Tensor) -> Kernel:
         width = 3 * self.num_joints
         columns = list(range(width, design.shape[1]))
         rbf = RBF(width, lengthscales=_spread(design[:, :width]), variance=0.1,
@@ -268,7 +271,7 @@ class SPInverseDynamics(PPInverseDynamics):
         return _parametric_kernel(design[:, width:], active=columns) + rbf
 
 
-def load_gp_estimator(directory, regressor: RigidBodyRegressor | None = None) -> GPInverseDynamics:
+def load_gp_estimator(directory: str | Path, regressor: RigidBodyRegressor | None = None) -> GPInverseDynamics:
     """The GP estimator that `save` wrote to `directory`; PP and SP need the `regressor`
     they were fitted with (its description is not saved)."""
     directory = Path(directory)
@@ -291,7 +294,7 @@ def load_gp_estimator(directory, regressor: RigidBodyRegressor | None = None) ->
     return estimator._restore(meta, directory)
 
 
-def _parametric_kernel(phi: torch.Tensor, active) -> Linear:
+def _parametric_kernel(phi: torch.Tensor, active: Sequence[int] | None) -> Linear:
     """φᵀ Σ_w φ' with Σ_w starting where every feature adds about 1/F to the prior variance."""
     power = (phi ** 2).mean(dim=0).clamp_min(1e-8)
     return Linear(phi.shape[1], variances=1.0 / (phi.shape[1] * power), active=active)

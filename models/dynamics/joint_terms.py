@@ -10,7 +10,12 @@ instead of ±F_c at random. Shapes: q̇, q̈ (N, n).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import torch
+
+if TYPE_CHECKING:
+    from robogp.models.dynamics.regressor import RigidBodyRegressor
 
 VELOCITY_SCALE = 1e-2       # σ_v [rad/s] (m/s for a prismatic joint)
 TERMS_PER_JOINT = 3         # q̈_i (rotor inertia), q̇_i (viscous), tanh(q̇_i / σ_v) (Coulomb)
@@ -33,7 +38,7 @@ def with_joint_terms(phi: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor,
     return torch.cat([phi, blocks.reshape(count, n, n * TERMS_PER_JOINT)], dim=2)
 
 
-def regressor_matrix(regressor, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor,
+def regressor_matrix(regressor: RigidBodyRegressor, q: torch.Tensor, qd: torch.Tensor, qdd: torch.Tensor,
                      joint_terms: bool = False) -> torch.Tensor:
     """Φ^d (N, n, P) of a `RigidBodyRegressor` at float64 tensors (N, n), extended by
     `with_joint_terms` when `joint_terms`."""

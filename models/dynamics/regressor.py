@@ -13,10 +13,16 @@ rigid-body torque alone.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+from numpy.typing import ArrayLike
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import MultibodyForces, SpatialInertia, UnitInertia
+from pydrake.multibody.tree import Joint, MultibodyForces, SpatialInertia, UnitInertia
+
+if TYPE_CHECKING:
+    from pydrake.systems.framework import Context  # a plant's context; no system is built here
 
 PARAMETERS_PER_BODY = 10
 
@@ -49,7 +55,7 @@ class RigidBodyRegressor:
                           for k in range(PARAMETERS_PER_BODY)]
         self._forces = MultibodyForces(plant)
 
-    def __call__(self, q, qd, qdd) -> np.ndarray:
+    def __call__(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray:
         """Φ^d at each sample: q, q̇, q̈ (N, n) → (N, n, num_parameters)."""
         q, qd, qdd = (np.atleast_2d(np.asarray(a, dtype=np.float64)) for a in (q, qd, qdd))
         n = self.num_joints
@@ -68,7 +74,7 @@ class RigidBodyRegressor:
         mass_columns[:, :, ::PARAMETERS_PER_BODY] = 0.0
         return columns - mass_columns
 
-    def _unit_context(self, body: int, parameter: int):
+    def _unit_context(self, body: int, parameter: int) -> Context:
         """A context with every moving body massless but `body`, which holds unit `parameter`."""
         context = self._plant.CreateDefaultContext()
         for other in self.bodies:
@@ -91,7 +97,7 @@ def inertial_parameters(inertia: SpatialInertia) -> np.ndarray:
                            rotational.get_products()])
 
 
-def _joint_type(joint) -> str:
+def _joint_type(joint: Joint) -> str:
     kind = joint.type_name()
     if kind not in ("revolute", "prismatic"):
         raise ValueError(f"joint {joint.name()!r}: expected a revolute or prismatic joint, got {kind!r}")

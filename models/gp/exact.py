@@ -16,7 +16,7 @@ from typing import Any, Callable
 import torch
 from torch import nn
 
-from robogp.models.arrays import DEFAULT_DTYPE, as_tensor, like_input
+from robogp.models.arrays import DEFAULT_DTYPE, Array, TensorLike, as_tensor, like_input
 from robogp.models.gp.linalg import cholesky_solve, gaussian_negative_log_likelihood, robust_cholesky
 from robogp.models.gp.optimise import minimise_adam, minimise_lbfgs
 from robogp.models.kernels.base import Kernel, kernel_from_spec, positive, raw_parameter
@@ -29,7 +29,7 @@ FORMAT_VERSION = 1
 class _Hyperparameters(nn.Module):
     """Everything trained by marginal likelihood: P kernels and P raw noise levels."""
 
-    def __init__(self, kernel: Kernel, noise_std, outputs: int, min_noise_std: float = 0.0):
+    def __init__(self, kernel: Kernel, noise_std: TensorLike, outputs: int, min_noise_std: float = 0.0):
         super().__init__()
         self.kernels = nn.ModuleList(copy.deepcopy(kernel) for _ in range(outputs))
         self.raw_noise_var = raw_parameter(torch.as_tensor(noise_std, dtype=DEFAULT_DTYPE) ** 2,
@@ -80,7 +80,7 @@ class ExactGP:
     (P, N, N) and ``alpha_`` (P, N).
     """
 
-    def __init__(self, kernel: Kernel, noise_std=0.1, mean: PriorMean | float | None = None,
+    def __init__(self, kernel: Kernel, noise_std: TensorLike = 0.1, mean: PriorMean | float | None = None,
                  device: torch.device | str | None = None, dtype: torch.dtype = DEFAULT_DTYPE,
                  learn_noise: bool = True, min_noise_std: float = 0.0):
         if not isinstance(kernel, Kernel):
@@ -93,8 +93,8 @@ class ExactGP:
         self.hyper_: _Hyperparameters | None = None
 
     # ----------------------------------------------------------------- training
-    def fit(self, X, Y, optimizer: str | None = "lbfgs", restarts: int = 0, seed: int = 0,
-            max_iter: int = 200, lr: float = 0.05) -> "ExactGP":
+    def fit(self, X: TensorLike, Y: TensorLike, optimizer: str | None = "lbfgs", restarts: int = 0, seed: int = 0,
+            max_iter: int = 200, lr: float = 0.05) -> ExactGP:
         """Trains the hyperparameters on X (N, D), Y (N,) or (N, P), then caches L and α.
 
         optimizer: "lbfgs" (scipy's L-BFGS-B on the log hyperparameters, at most
@@ -109,7 +109,7 @@ class ExactGP:
         self._refresh_cache()
         return self
 
-    def condition_on(self, X, Y) -> "ExactGP":
+    def condition_on(self, X: TensorLike, Y: TensorLike) -> ExactGP:
         """Keeps the trained hyperparameters and conditions on new data X (N', D), Y (N', P):
         recomputes L and α without training (e.g. after training on a subset)."""
         self._check_fitted()
@@ -124,7 +124,7 @@ class ExactGP:
         self._refresh_cache()
         return self
 
-    def _set_data(self, X, Y) -> None:
+    def _set_data(self, X: TensorLike, Y: TensorLike) -> None:
         x = as_tensor(X, "X", 2, device=self.device, dtype=self.dtype)
         y = as_tensor(Y, "Y", (1, 2), device=self.device, dtype=self.dtype)
         if y.shape[0] != x.shape[0]:
@@ -185,7 +185,7 @@ class ExactGP:
         """Minimises the NLML per sample from the current hyperparameters; returns the NLML."""
         names, parameters = zip(*self._named_parameters())
         scale = 1.0 / self.Y_.numel()
-        def loss():
+        def loss() -> torch.Tensor:
             return scale * self.negative_log_marginal_likelihood()
         if optimizer == "lbfgs":
             value = minimise_lbfgs(loss, list(parameters), list(names), max_iter)
@@ -210,7 +210,8 @@ class ExactGP:
         return self._posterior_cache
 
     # --------------------------------------------------------------- prediction
-    def predict(self, Xq, return_var: bool = True, include_noise: bool = False):
+    def predict(self, Xq: TensorLike, return_var: bool = True,
+                include_noise: bool = False) -> Array | tuple[Array, Array]:
         """Posterior mean and variance (1.1) at Xq (Q, D): each (Q,) or (Q, P).
 
         Mean: K(Xq, X) α, O(N) per query. Variance: k(x, x) − vᵀv with v = L⁻¹ K(X, x),
@@ -255,7 +256,7 @@ class ExactGP:
         variance = frozen.prior_var(xq) - (projected ** 2).sum(-1)
         return mean, variance.T.clamp_min(0.0)
 
-    def mean_gradient(self, Xq):
+    def mean_gradient(self, Xq: TensorLike) -> Array:
         """∂mean/∂x at each query row: (Q, D) for one output, (Q, P, D) for P outputs."""
         xq = self._check_query(Xq).detach().requires_grad_(True)
         with torch.enable_grad():
@@ -266,7 +267,7 @@ class ExactGP:
         gradient = torch.stack(rows, dim=1)
         return like_input(gradient[:, 0] if self._single_output else gradient, Xq)
 
-    def _check_query(self, Xq) -> torch.Tensor:
+    def _check_query(self, Xq: TensorLike) -> torch.Tensor:
         self._check_fitted()
         xq = as_tensor(Xq, "Xq", 2, device=self.device, dtype=self.dtype)
         if xq.shape[1] != self.X_.shape[1]:

@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import functools
 import math
+from contextlib import AbstractContextManager
 
 import numpy as np
 import scipy.linalg.lapack as lapack
 import torch
 from threadpoolctl import ThreadpoolController
+from torch.autograd.function import FunctionCtx
 
 JITTER_START = 1e-10  # relative to the mean of the diagonal
 JITTER_MAX = 1e-4
@@ -33,7 +35,7 @@ def robust_cholesky(matrix: torch.Tensor, diagonal: torch.Tensor | None = None) 
     Tries no jitter first, then JITTER_START·mean(diag), growing ×10 up to JITTER_MAX;
     raises NotPositiveDefiniteError past that.
     """
-    def shifted(extra) -> torch.Tensor:
+    def shifted(extra: torch.Tensor | None) -> torch.Tensor:
         work = matrix.contiguous().clone()
         if diagonal is not None:
             work.diagonal(dim1=-2, dim2=-1).add_(diagonal)
@@ -69,12 +71,12 @@ def _blas_controller() -> ThreadpoolController:
     return ThreadpoolController()
 
 
-def _lapack_threads():
+def _lapack_threads() -> AbstractContextManager:
     """A context that runs scipy's BLAS on torch's current number of threads."""
     return _blas_controller().limit(limits=torch.get_num_threads(), user_api="blas")
 
 
-def _square_matrices(tensor: torch.Tensor):
+def _square_matrices(tensor: torch.Tensor) -> list[np.ndarray]:
     """The (N, N) matrices of a C-contiguous tensor (..., N, N), as numpy views of their
     transposes: Fortran-ordered, so that LAPACK works on them in place."""
     flat = tensor.reshape(-1, *tensor.shape[-2:])
@@ -147,7 +149,8 @@ class _GaussianNegativeLogLikelihood(torch.autograd.Function):
     """
 
     @staticmethod
-    def forward(ctx, gram, noise_var, residual):
+    def forward(ctx: FunctionCtx, gram: torch.Tensor, noise_var: torch.Tensor | None,
+                residual: torch.Tensor) -> torch.Tensor:
         factor, _ = robust_cholesky(gram, None if noise_var is None else noise_var[:, None])
         alpha = cholesky_solve(factor, residual)
         ctx.save_for_backward(factor, alpha)
@@ -156,7 +159,7 @@ class _GaussianNegativeLogLikelihood(torch.autograd.Function):
                 + 0.5 * n * gram.shape[0] * math.log(2.0 * math.pi))
 
     @staticmethod
-    def backward(ctx, grad_output):
+    def backward(ctx: FunctionCtx, grad_output: torch.Tensor) -> tuple[torch.Tensor | None, ...]:
         factor, alpha = ctx.saved_tensors
         n = factor.shape[-1]
         grad_gram = grad_noise = grad_residual = None

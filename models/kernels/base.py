@@ -39,14 +39,14 @@ class Kernel(nn.Module):
         super().__init__()
         self.active = None if active is None else tuple(int(i) for i in active)
 
-    def __init_subclass__(cls, **kwargs):
+    def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
         KERNEL_TYPES[cls.__name__] = cls
 
     def forward(self, x1: torch.Tensor, x2: torch.Tensor, diag: bool = False) -> torch.Tensor:
         raise NotImplementedError
 
-    def __call__(self, x1: torch.Tensor, x2: torch.Tensor | None = None, diag: bool = False):
+    def __call__(self, x1: torch.Tensor, x2: torch.Tensor | None = None, diag: bool = False) -> torch.Tensor:
         if diag and x2 is not None:
             raise ValueError("diag=True evaluates k(x, x): pass x1 only")
         x2 = x1 if x2 is None else x2
@@ -91,10 +91,10 @@ class Sum(Kernel):
             raise ValueError("a Sum needs at least one kernel")
         self.kernels = nn.ModuleList(kernels)
 
-    def forward(self, x1, x2, diag=False):
+    def forward(self, x1: torch.Tensor, x2: torch.Tensor, diag: bool = False) -> torch.Tensor:
         return sum(k(x1, None if diag else x2, diag=diag) for k in self.kernels)
 
-    def spec(self):
+    def spec(self) -> dict[str, Any]:
         return {"type": "Sum", "active": None, "args": {"kernels": [k.spec() for k in self.kernels]}}
 
 
@@ -107,13 +107,13 @@ class Product(Kernel):
             raise ValueError("a Product needs at least one kernel")
         self.kernels = nn.ModuleList(kernels)
 
-    def forward(self, x1, x2, diag=False):
+    def forward(self, x1: torch.Tensor, x2: torch.Tensor, diag: bool = False) -> torch.Tensor:
         result = self.kernels[0](x1, None if diag else x2, diag=diag)
         for k in self.kernels[1:]:
             result = result * k(x1, None if diag else x2, diag=diag)
         return result
 
-    def spec(self):
+    def spec(self) -> dict[str, Any]:
         return {"type": "Product", "active": None, "args": {"kernels": [k.spec() for k in self.kernels]}}
 
 

@@ -6,10 +6,11 @@ function (identity when None). Constant: k(x, x') = ρ0, the bias of (6.18) and 
 
 from __future__ import annotations
 
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import torch
 
+from robogp.models.arrays import TensorLike
 from robogp.models.kernels.base import Kernel, positive, raw_parameter
 
 FeatureMap = Callable[[torch.Tensor], torch.Tensor]
@@ -18,7 +19,8 @@ FeatureMap = Callable[[torch.Tensor], torch.Tensor]
 class Linear(Kernel):
     """φ(x)ᵀ diag(σ) φ(x') with `num_features` positive weights σ."""
 
-    def __init__(self, num_features: int, feature_map: FeatureMap | None = None, variances=1.0,
+    def __init__(self, num_features: int, feature_map: FeatureMap | None = None,
+                 variances: TensorLike = 1.0,
                  active: Sequence[int] | None = None):
         super().__init__(active)
         self.num_features = int(num_features)
@@ -36,13 +38,13 @@ class Linear(Kernel):
                              f"expected num_features={self.num_features}")
         return phi
 
-    def forward(self, x1, x2, diag=False):
+    def forward(self, x1: torch.Tensor, x2: torch.Tensor, diag: bool = False) -> torch.Tensor:
         phi1 = self.features(x1)
         if diag:
             return (phi1 ** 2 * self.variances).sum(-1)
         return (phi1 * self.variances) @ self.features(x2).T
 
-    def _spec_args(self):
+    def _spec_args(self) -> dict[str, Any]:
         if self.feature_map is not None:
             return super()._spec_args()
         return {"num_features": self.num_features}
@@ -51,7 +53,7 @@ class Linear(Kernel):
 class Constant(Kernel):
     """k(x, x') = ρ0 > 0 for every pair."""
 
-    def __init__(self, value=1.0, active: Sequence[int] | None = None):
+    def __init__(self, value: TensorLike = 1.0, active: Sequence[int] | None = None):
         super().__init__(active)
         self.raw_value = raw_parameter(value, (), "value")
 
@@ -59,9 +61,9 @@ class Constant(Kernel):
     def value(self) -> torch.Tensor:
         return positive(self.raw_value)
 
-    def forward(self, x1, x2, diag=False):
+    def forward(self, x1: torch.Tensor, x2: torch.Tensor, diag: bool = False) -> torch.Tensor:
         shape = (x1.shape[0],) if diag else (x1.shape[0], x2.shape[0])
         return self.value.expand(shape)
 
-    def _spec_args(self):
+    def _spec_args(self) -> dict[str, Any]:
         return {}

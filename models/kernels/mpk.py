@@ -11,10 +11,11 @@ feature and follows the same hierarchy. Shapes: x1 (N, d), x2 (M, d) → (N, M);
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Any, Sequence
 
 import torch
 
+from robogp.models.arrays import TensorLike
 from robogp.models.kernels.base import Kernel, positive, raw_parameter
 from robogp.models.kernels.polynomial import _check_degree, weighted_inner
 
@@ -22,7 +23,8 @@ from robogp.models.kernels.polynomial import _check_degree, weighted_inner
 class MPK(Kernel):
     """MPK of `degree` i on `input_dim` columns; `increments` are the a_p (i, d [+1])."""
 
-    def __init__(self, input_dim: int, degree: int, increments=1.0, inhomogeneous: bool = False,
+    def __init__(self, input_dim: int, degree: int, increments: TensorLike = 1.0,
+                 inhomogeneous: bool = False,
                  active: Sequence[int] | None = None):
         super().__init__(active)
         self.input_dim, self.degree = int(input_dim), _check_degree(degree)
@@ -40,7 +42,7 @@ class MPK(Kernel):
         """The diagonals s_p of Σ_p (i, d'), by the backward cumulative sum (6.28)."""
         return torch.flip(torch.cumsum(torch.flip(self.increments, [0]), 0), [0])
 
-    def forward(self, x1, x2, diag=False):
+    def forward(self, x1: torch.Tensor, x2: torch.Tensor, diag: bool = False) -> torch.Tensor:
         if self.inhomogeneous:
             x1 = _with_constant_feature(x1)
             x2 = x1 if diag else _with_constant_feature(x2)
@@ -50,7 +52,7 @@ class MPK(Kernel):
             result = factor if result is None else result * factor
         return result
 
-    def _spec_args(self):
+    def _spec_args(self) -> dict[str, Any]:
         return {"input_dim": self.input_dim, "degree": self.degree, "inhomogeneous": self.inhomogeneous}
 
 

@@ -8,12 +8,15 @@ scale be learned. Shapes: x1 (N, d), x2 (M, d) → (N, M); ``diag=True`` → (N,
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Any, Sequence
 
+import torch
+
+from robogp.models.arrays import TensorLike
 from robogp.models.kernels.base import Kernel, positive, raw_parameter
 
 
-def weighted_inner(x1, x2, weights, diag: bool):
+def weighted_inner(x1: torch.Tensor, x2: torch.Tensor, weights: torch.Tensor, diag: bool) -> torch.Tensor:
     """x1ᵀ diag(weights) x2 for every pair (N, M), or for each row with itself (N,)."""
     if diag:
         return (x1 ** 2 * weights).sum(-1)
@@ -23,26 +26,27 @@ def weighted_inner(x1, x2, weights, diag: bool):
 class PK(Kernel):
     """Homogeneous polynomial kernel (xᵀ diag(σ) x')^degree on `input_dim` columns."""
 
-    def __init__(self, input_dim: int, degree: int, weights=1.0, active: Sequence[int] | None = None):
+    def __init__(self, input_dim: int, degree: int, weights: TensorLike = 1.0,
+                 active: Sequence[int] | None = None):
         super().__init__(active)
         self.input_dim, self.degree = int(input_dim), _check_degree(degree)
         self.raw_weights = raw_parameter(weights, (self.input_dim,), "weights")
 
     @property
-    def weights(self):
+    def weights(self) -> torch.Tensor:
         return positive(self.raw_weights)
 
-    def forward(self, x1, x2, diag=False):
+    def forward(self, x1: torch.Tensor, x2: torch.Tensor, diag: bool = False) -> torch.Tensor:
         return weighted_inner(x1, x2, self.weights, diag) ** self.degree
 
-    def _spec_args(self):
+    def _spec_args(self) -> dict[str, Any]:
         return {"input_dim": self.input_dim, "degree": self.degree}
 
 
 class IPK(Kernel):
     """Inhomogeneous polynomial kernel ρ (1 + xᵀ diag(σ) x')^degree."""
 
-    def __init__(self, input_dim: int, degree: int, weights=1.0, variance=1.0,
+    def __init__(self, input_dim: int, degree: int, weights: TensorLike = 1.0, variance: TensorLike = 1.0,
                  active: Sequence[int] | None = None):
         super().__init__(active)
         self.input_dim, self.degree = int(input_dim), _check_degree(degree)
@@ -50,21 +54,21 @@ class IPK(Kernel):
         self.raw_variance = raw_parameter(variance, (), "variance")
 
     @property
-    def weights(self):
+    def weights(self) -> torch.Tensor:
         return positive(self.raw_weights)
 
     @property
-    def variance(self):
+    def variance(self) -> torch.Tensor:
         return positive(self.raw_variance)
 
-    def forward(self, x1, x2, diag=False):
+    def forward(self, x1: torch.Tensor, x2: torch.Tensor, diag: bool = False) -> torch.Tensor:
         return self.variance * (1.0 + weighted_inner(x1, x2, self.weights, diag)) ** self.degree
 
-    def _spec_args(self):
+    def _spec_args(self) -> dict[str, Any]:
         return {"input_dim": self.input_dim, "degree": self.degree}
 
 
-def _check_degree(degree) -> int:
+def _check_degree(degree: int) -> int:
     if int(degree) != degree or degree < 1:
         raise ValueError(f"degree must be a positive integer, got {degree!r}")
     return int(degree)

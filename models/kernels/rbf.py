@@ -7,19 +7,19 @@ x2 (M, d) → (N, M); ``diag=True`` → (N,).
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Any, Sequence
 
 import torch
 from torch import nn
 
-from robogp.models.arrays import DEFAULT_DTYPE
+from robogp.models.arrays import DEFAULT_DTYPE, TensorLike
 from robogp.models.kernels.base import Kernel, positive, raw_parameter
 
 
 class RBF(Kernel):
     """Squared-exponential kernel on `input_dim` columns; ``covariance="diagonal" | "cholesky"``."""
 
-    def __init__(self, input_dim: int, lengthscales=1.0, variance=1.0,
+    def __init__(self, input_dim: int, lengthscales: TensorLike = 1.0, variance: TensorLike = 1.0,
                  covariance: str = "diagonal", active: Sequence[int] | None = None):
         super().__init__(active)
         if covariance not in ("diagonal", "cholesky"):
@@ -48,7 +48,7 @@ class RBF(Kernel):
             factor = factor.index_put((rows, cols), self.offdiagonal)
         return factor
 
-    def forward(self, x1, x2, diag=False):
+    def forward(self, x1: torch.Tensor, x2: torch.Tensor, diag: bool = False) -> torch.Tensor:
         if diag:
             return self.variance.expand(x1.shape[0])
         z1, z2 = self._whiten(x1), self._whiten(x2)
@@ -61,5 +61,5 @@ class RBF(Kernel):
             return x / self.lengthscales
         return torch.linalg.solve_triangular(self.cholesky_factor(), x.T, upper=False).T
 
-    def _spec_args(self):
+    def _spec_args(self) -> dict[str, Any]:
         return {"input_dim": self.input_dim, "covariance": self.covariance}

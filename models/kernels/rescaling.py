@@ -22,7 +22,7 @@ class VerticalRescaling(Kernel):
         self.kernel = kernel
         self.scale = scale
 
-    def forward(self, x1, x2, diag=False):
+    def forward(self, x1: torch.Tensor, x2: torch.Tensor, diag: bool = False) -> torch.Tensor:
         a1 = self.scale(x1)
         if diag:
             return a1 ** 2 * self.kernel(x1, diag=True)

@@ -10,10 +10,11 @@ thesis runs); otherwise α_p and β_p follow the hierarchy of (6.28). ρ is the 
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Any, Sequence
 
 import torch
 
+from robogp.models.arrays import TensorLike
 from robogp.models.kernels.base import Kernel, positive, raw_parameter
 from robogp.models.kernels.polynomial import _check_degree
 
@@ -21,7 +22,8 @@ from robogp.models.kernels.polynomial import _check_degree
 class SEDMPK(Kernel):
     """SED-MPK of `degree` i on `input_dim` = m + 1 lag columns."""
 
-    def __init__(self, input_dim: int, degree: int, alpha=0.5, beta=0.05, variance=1.0,
+    def __init__(self, input_dim: int, degree: int, alpha: TensorLike = 0.5, beta: TensorLike = 0.05,
+                 variance: TensorLike = 1.0,
                  shared: bool = True, active: Sequence[int] | None = None):
         super().__init__(active)
         self.input_dim, self.degree = int(input_dim), _check_degree(degree)
@@ -37,7 +39,7 @@ class SEDMPK(Kernel):
 
     def decay_rates(self) -> tuple[torch.Tensor, torch.Tensor]:
         """(α_p, β_p), each (factors,), by the backward cumulative sum of (6.28)."""
-        def cumulative(raw):
+        def cumulative(raw: torch.Tensor) -> torch.Tensor:
             return torch.flip(torch.cumsum(torch.flip(positive(raw), [0]), 0), [0])
         return cumulative(self.raw_alpha), cumulative(self.raw_beta)
 
@@ -49,7 +51,7 @@ class SEDMPK(Kernel):
         alpha, beta = self.decay_rates()
         return torch.exp(-alpha[:, None, None] * gap - beta[:, None, None] * total)
 
-    def forward(self, x1, x2, diag=False):
+    def forward(self, x1: torch.Tensor, x2: torch.Tensor, diag: bool = False) -> torch.Tensor:
         covariances = self.lag_covariances()
         result = None
         for p in range(self.degree):
@@ -58,5 +60,5 @@ class SEDMPK(Kernel):
             result = factor if result is None else result * factor
         return self.variance * result
 
-    def _spec_args(self):
+    def _spec_args(self) -> dict[str, Any]:
         return {"input_dim": self.input_dim, "degree": self.degree, "shared": self.shared}

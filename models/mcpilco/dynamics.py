@@ -14,7 +14,7 @@ from typing import Sequence
 
 import torch
 
-from robogp.models.arrays import DEFAULT_DTYPE, as_tensor, like_input
+from robogp.models.arrays import DEFAULT_DTYPE, Array, TensorLike, as_tensor, like_input
 from robogp.models.gp import ExactGP
 from robogp.models.kernels import MPK, RBF, Kernel, Sum
 from robogp.models.mcpilco.space import StateSpace
@@ -191,7 +191,7 @@ class SpeedIntegrationModel:
         positions = states[:, :n] + self.period * (states[:, n:] + 0.5 * delta)
         return torch.cat([positions, states[:, n:] + delta], dim=-1)
 
-    def predict(self, states, forces):
+    def predict(self, states: TensorLike, forces: TensorLike) -> tuple[Array, Array]:
         """Mean (M, 2n) of the next state and the variance (M, n) of Δq̇, numpy in → numpy out."""
         x = as_tensor(states, "states", 2, device=self.device)
         u = as_inputs(as_tensor(forces, "forces", (1, 2), device=self.device), self.space)
@@ -211,7 +211,7 @@ class SpeedIntegrationModel:
 
     @classmethod
     def load(cls, path: str | Path, space: StateSpace, kernel: str, mpk_degree: int = 2,
-             period: float = 0.1, device: torch.device | str | None = None) -> "SpeedIntegrationModel":
+             period: float = 0.1, device: torch.device | str | None = None) -> SpeedIntegrationModel:
         gp = ExactGP.load(path, device=device)
         model = cls(space, kernel, mpk_degree, period, device, gp.min_noise_std)
         model.gp_ = gp

@@ -168,7 +168,8 @@ class _Best:
         self.value, self.step, self.state = float("inf"), 0, copy.deepcopy(policy.state_dict())
 
 
-def _check(model, policy, setup, seed: int, step: int, log: OptimisationLog, best: _Best) -> None:
+def _check(model: SpeedIntegrationModel, policy: RBFPolicy, setup: RolloutSetup, seed: int, step: int,
+           log: OptimisationLog, best: _Best) -> None:
     """Ĵ without dropout on the fixed particles of `seed`; remembers the policy if lowest."""
     with torch.no_grad():
         value = estimate_cost(model, policy, setup, torch.Generator().manual_seed(seed)).item()
@@ -177,7 +178,8 @@ def _check(model, policy, setup, seed: int, step: int, log: OptimisationLog, bes
         best.value, best.step, best.state = value, step, copy.deepcopy(policy.state_dict())
 
 
-def _finite_cost(model, policy, setup, generator, mask) -> torch.Tensor | None:
+def _finite_cost(model: SpeedIntegrationModel, policy: RBFPolicy, setup: RolloutSetup,
+                 generator: torch.Generator, mask: torch.Tensor | None) -> torch.Tensor | None:
     cost = estimate_cost(model, policy, setup, generator, mask)
     if torch.isfinite(cost):
         return cost

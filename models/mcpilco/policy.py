@@ -14,6 +14,7 @@ from typing import Any, Sequence
 
 import numpy as np
 import torch
+from numpy.typing import ArrayLike
 from torch import nn
 
 from robogp.models.arrays import DEFAULT_DTYPE
@@ -91,7 +92,7 @@ class RBFPolicy(nn.Module):
         weights = self.weights if weight_mask is None else self.weights * weight_mask[:, None]
         return self._limit * torch.tanh(torch.exp(-0.5 * squared.clamp_min(0.0)) @ weights)
 
-    def action(self, state) -> np.ndarray:
+    def action(self, state: ArrayLike) -> np.ndarray:
         """The inputs (m,) at one state (2n,) (numpy-friendly, no gradient)."""
         x = np.array(state, dtype=np.float64)
         if x.shape != (self.state_dim,):

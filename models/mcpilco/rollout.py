@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import torch
 
-from robogp.models.arrays import DEFAULT_DTYPE
+from robogp.models.arrays import DEFAULT_DTYPE, TensorLike
 from robogp.models.mcpilco.dynamics import SpeedIntegrationModel
 from robogp.models.mcpilco.policy import RBFPolicy
 
 
-def initial_particles(mean, std, particles: int, generator: torch.Generator,
+def initial_particles(mean: TensorLike, std: TensorLike, particles: int, generator: torch.Generator,
                       device: torch.device | str | None = None) -> torch.Tensor:
     """M particles (M, 2n) from N(mean, diag(std²)), mean and std (2n); `generator` is a
     CPU generator, the particles live on `device`."""

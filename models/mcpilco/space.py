@@ -12,6 +12,9 @@ from typing import Sequence
 
 import numpy as np
 import torch
+from numpy.typing import ArrayLike
+
+from robogp.models.arrays import Array
 
 
 @dataclass(frozen=True)
@@ -24,7 +27,7 @@ class StateSpace:
     wraps: tuple[bool, ...]
     inputs: int = 1
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         object.__setattr__(self, "wraps", tuple(bool(w) for w in self.wraps))
         if not self.wraps:
             raise ValueError("wraps: expected one entry per position, got none")
@@ -76,7 +79,7 @@ class StateSpace:
         """Per state (2n): True for the positions that wrap."""
         return self.wraps + (False,) * self.dof
 
-    def difference(self, states, target):
+    def difference(self, states: Array, target: Array | ArrayLike) -> Array:
         """x − x* (..., 2n), numpy or torch, with the difference of each wrapping position in
         [−π, π)."""
         delta = states - target
@@ -86,7 +89,7 @@ class StateSpace:
             return torch.where(mask_t, torch.remainder(delta + math.pi, 2.0 * math.pi) - math.pi, delta)
         return np.where(mask, np.mod(delta + math.pi, 2.0 * math.pi) - math.pi, delta)
 
-    def check_vector(self, values, name: str, length: int) -> np.ndarray:
+    def check_vector(self, values: ArrayLike, name: str, length: int) -> np.ndarray:
         """`values` as a float vector of `length`; ValueError naming `name` otherwise."""
         array = np.asarray(values, dtype=np.float64)
         if array.shape != (length,):

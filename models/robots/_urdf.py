@@ -1,27 +1,30 @@
 """Small URDF text builders shared by the generated description files (SI units, rad)."""
 
-import numpy as np
+from typing import Iterable, Sequence
 
-from .dh import dh_tip, joint_origin, translation, xyz_rpy
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .dh import DHJoint, dh_tip, joint_origin, translation, xyz_rpy
 from .tags import TAG_PLATE_SIZE, TAG_PLATE_THICKNESS
 
 
-def num(x):
+def num(x: float) -> str:
     """A float written so that parsing it back gives the same float64."""
     return repr(float(x)) if x != 0 else "0"
 
 
-def vec(v):
+def vec(v: Iterable[float]) -> str:
     return " ".join(num(x) for x in v)
 
 
-def origin(X):
+def origin(X: np.ndarray) -> str:
     """``<origin>`` of a pose X (4, 4)."""
     xyz, rpy = xyz_rpy(X)
     return f'<origin xyz="{vec(xyz)}" rpy="{vec(rpy)}"/>'
 
 
-def solid_cylinder_inertia(mass, radius, length, axis):
+def solid_cylinder_inertia(mass: float, radius: float, length: float, axis: ArrayLike) -> np.ndarray:
     """Inertia [kg·m²] about the centre of a solid cylinder along the unit vector `axis` (3, 3)."""
     axis = np.asarray(axis, dtype=np.float64) / np.linalg.norm(axis)
     along = mass * radius**2 / 2
@@ -29,7 +32,7 @@ def solid_cylinder_inertia(mass, radius, length, axis):
     return across * np.eye(3) + (along - across) * np.outer(axis, axis)
 
 
-def inertial(mass, com, inertia):
+def inertial(mass: float, com: Iterable[float], inertia: ArrayLike) -> str:
     """``<inertial>`` block: mass [kg], centre of mass [m] and inertia about it [kg·m²] in the link frame."""
     I = np.asarray(inertia, dtype=np.float64)
     return (
@@ -39,7 +42,7 @@ def inertial(mass, com, inertia):
     )
 
 
-def segment_pose(p0, p1):
+def segment_pose(p0: ArrayLike, p1: ArrayLike) -> np.ndarray:
     """Pose whose z axis runs from p0 to p1 [m], origin at their midpoint (4, 4)."""
     p0, p1 = np.asarray(p0, dtype=np.float64), np.asarray(p1, dtype=np.float64)
     z = (p1 - p0) / np.linalg.norm(p1 - p0)
@@ -51,7 +54,7 @@ def segment_pose(p0, p1):
     return X
 
 
-def cylinder(p0, p1, radius, rgba, collision=True):
+def cylinder(p0: ArrayLike, p1: ArrayLike, radius: float, rgba: Iterable[float], collision: bool = True) -> str:
     """Visual (and collision) cylinder of `radius` [m] from p0 to p1 [m] in the link frame."""
     o = origin(segment_pose(p0, p1))
     length = num(np.linalg.norm(np.subtract(p1, p0)))
@@ -62,7 +65,7 @@ def cylinder(p0, p1, radius, rgba, collision=True):
     return text
 
 
-def tag_plate(X_LM, texture):
+def tag_plate(X_LM: np.ndarray, texture: str) -> str:
     """Thin box showing a tag texture on its +z face; X_LM is the marker frame on that face.
 
     Drake's VTK renderer maps the image onto the +z face with image right = +x and
@@ -76,13 +79,14 @@ def tag_plate(X_LM, texture):
     )
 
 
-def frame(name, link, X):
+def frame(name: str, link: str, X: np.ndarray) -> str:
     """Drake's ``<frame>`` extension: a fixed frame at pose X (4, 4) on `link`."""
     xyz, rpy = xyz_rpy(X)
     return f'<frame name="{name}" link="{link}" xyz="{vec(xyz)}" rpy="{vec(rpy)}"/>'
 
 
-def serial_chain(robot, joints, bodies, limits, frames=(), header=""):
+def serial_chain(robot: str, joints: Sequence[DHJoint], bodies: Sequence[str], limits: Sequence[Sequence[float]],
+                 frames: Sequence[str] = (), header: str = "") -> str:
     """URDF of a DH chain: links link_0..link_n, joints joint_1..joint_n (each with an
     actuator whose effort limit is the joint's), DH frames dh_0..dh_n.
 
@@ -106,7 +110,7 @@ def serial_chain(robot, joints, bodies, limits, frames=(), header=""):
     return "\n".join(parts) + "\n"
 
 
-def _joint(i, parent, joint, limit):
+def _joint(i: int, parent: DHJoint | None, joint: DHJoint, limit: Sequence[float]) -> str:
     lower, upper, velocity, effort = limit
     return (
         f'<joint name="joint_{i}" type="{joint.kind}"><parent link="link_{i - 1}"/><child link="link_{i}"/>'
@@ -116,7 +120,7 @@ def _joint(i, parent, joint, limit):
     )
 
 
-def _transmission(i):
+def _transmission(i: int) -> str:
     return (
         f'<transmission name="transmission_{i}"><type>transmission_interface/SimpleTransmission</type>'
         f'<joint name="joint_{i}"><hardwareInterface>EffortJointInterface</hardwareInterface></joint>'

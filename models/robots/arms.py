@@ -5,7 +5,10 @@ file's header cites it). Links are link_0..link_n, joints joint_1..joint_n (stan
 link frames, see `dh`); the geometry is primitive cylinders. No markers: the demo adds them.
 """
 
+from typing import Sequence
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _urdf
 from .dh import DHJoint, dh_tip, joint_origin
@@ -109,14 +112,15 @@ def stanford5_urdf_text() -> str:
     return _urdf.serial_chain("stanford5", STANFORD_DH, bodies, limits, [tool], _STANFORD_HEADER)
 
 
-def _in_link_frame(i: int, mass, com, diagonal):
+def _in_link_frame(i: int, mass: float, com: ArrayLike,
+                   diagonal: ArrayLike) -> tuple[float, np.ndarray, np.ndarray]:
     """Mass, centre of mass and inertia of Paul's link i+1 (DH frame i+1) in link frame L_{i+1}."""
     X = np.eye(4) if i == 5 else dh_tip(STANFORD_DH[i])
     R = X[:3, :3]
     return mass, X[:3, :3] @ np.asarray(com, dtype=np.float64) + X[:3, 3], R @ np.diag(diagonal) @ R.T
 
 
-def _wrist_tool():
+def _wrist_tool() -> tuple[float, np.ndarray, np.ndarray]:
     """Paul's link 6 as a rigid part of link 5 (joint 6 locked at 0): mass, centre of mass
     [m] and inertia about it [kg m^2] in link frame L_5 (DH frame 6 = L_5 Tz(d6) there)."""
     tip = dh_tip(STANFORD_DH[4])
@@ -126,7 +130,7 @@ def _wrist_tool():
     return STANFORD_MASSES[5], com, R @ np.diag(STANFORD_INERTIAS[5]) @ R.T
 
 
-def _combined(inertial_xml: str, mass, com, inertia) -> str:
+def _combined(inertial_xml: str, mass: float, com: ArrayLike, inertia: np.ndarray) -> str:
     """link 5's own inertial (from `_in_link_frame`) plus the locked link 6."""
     m5, c5, I5 = _in_link_frame(4, STANFORD_MASSES[4], STANFORD_COMS[4], STANFORD_INERTIAS[4])
     total = m5 + mass
@@ -135,13 +139,13 @@ def _combined(inertial_xml: str, mass, com, inertia) -> str:
     return _urdf.inertial(total, centre, inertia_total)
 
 
-def _shift(mass, r) -> np.ndarray:
+def _shift(mass: float, r: ArrayLike) -> np.ndarray:
     """Parallel-axis term m (|r|² I − r rᵀ) [kg m^2]."""
     r = np.asarray(r, dtype=np.float64)
     return mass * (r @ r * np.eye(3) - np.outer(r, r))
 
 
-def _chain_shapes(joints, radii, tip):
+def _chain_shapes(joints: Sequence[DHJoint], radii: Sequence[float], tip: ArrayLike) -> list[list[str]]:
     """Cylinders of each link L_0..L_n: a housing along its joint axis and a tube to the
     next joint's origin (to `tip` on the last link) [m]."""
     shapes = [[_urdf.cylinder((0, 0, 0), (0, 0, joint_origin(None, joints[0])[2, 3] * 0.5 or 0.05),
@@ -157,13 +161,13 @@ def _chain_shapes(joints, radii, tip):
     return shapes
 
 
-def _translation(p) -> np.ndarray:
+def _translation(p: ArrayLike) -> np.ndarray:
     X = np.eye(4)
     X[:3, 3] = p
     return X
 
 
-def _box_inertia(mass, size) -> np.ndarray:
+def _box_inertia(mass: float, size: Sequence[float]) -> np.ndarray:
     x, y, z = size
     return mass / 12 * np.diag([y * y + z * z, x * x + z * z, x * x + y * y])
 

@@ -1,11 +1,12 @@
 """Camera poses in Drake's (and OpenCV's) camera frame convention: +z optical axis, +x right, +y down."""
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .dh import translation
 
 
-def look_at(p_camera, p_target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
+def look_at(p_camera: ArrayLike, p_target: ArrayLike, up: ArrayLike = (0.0, 0.0, 1.0)) -> np.ndarray:
     """Pose X_WC (4, 4) of a camera at p_camera [m] whose optical axis points at p_target [m].
 
     The image's up direction is as close to `up` as possible; `up` must not be parallel to

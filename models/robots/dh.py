@@ -13,8 +13,10 @@ Lengths in m, angles in rad.
 """
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 JOINT_KINDS = ("revolute", "prismatic")
 
@@ -29,29 +31,29 @@ class DHJoint:
     a: float
     alpha: float
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.kind not in JOINT_KINDS:
             raise ValueError(f"DHJoint.kind: expected one of {JOINT_KINDS}, got {self.kind!r}")
 
 
-def rot_x(angle):
+def rot_x(angle: ArrayLike) -> np.ndarray:
     """Homogeneous rotations about x for an array of angles [rad]: shape (..., 4, 4)."""
     return _rotation(np.asarray(angle, dtype=np.float64), 1, 2)
 
 
-def rot_z(angle):
+def rot_z(angle: ArrayLike) -> np.ndarray:
     """Homogeneous rotations about z for an array of angles [rad]: shape (..., 4, 4)."""
     return _rotation(np.asarray(angle, dtype=np.float64), 0, 1)
 
 
-def _rotation(angle, i, j):
+def _rotation(angle: np.ndarray, i: int, j: int) -> np.ndarray:
     T = np.broadcast_to(np.eye(4), angle.shape + (4, 4)).copy()
     c, s = np.cos(angle), np.sin(angle)
     T[..., i, i], T[..., i, j], T[..., j, i], T[..., j, j] = c, -s, s, c
     return T
 
 
-def translation(p):
+def translation(p: ArrayLike) -> np.ndarray:
     """Homogeneous translations by an array of vectors [m] of shape (..., 3): shape (..., 4, 4)."""
     p = np.asarray(p, dtype=np.float64)
     T = np.broadcast_to(np.eye(4), p.shape[:-1] + (4, 4)).copy()
@@ -59,34 +61,34 @@ def translation(p):
     return T
 
 
-def along_z(length):
+def along_z(length: ArrayLike) -> np.ndarray:
     """Homogeneous translations along z by an array of lengths [m]: shape (..., 4, 4)."""
     length = np.asarray(length, dtype=np.float64)
     return translation(np.stack([np.zeros_like(length), np.zeros_like(length), length], axis=-1))
 
 
-def joint_motion(joint: DHJoint, q):
+def joint_motion(joint: DHJoint, q: ArrayLike) -> np.ndarray:
     """Motion of `joint` at positions q (T,) [rad or m]: Rz(q) or Tz(q), shape (T, 4, 4)."""
     return rot_z(q) if joint.kind == "revolute" else along_z(q)
 
 
-def link_origin(joint: DHJoint):
+def link_origin(joint: DHJoint) -> np.ndarray:
     """Fixed part ``Rz(theta) Tz(d)`` placing link frame L_i on DH frame i-1 (4, 4)."""
     return rot_z(joint.theta) @ along_z(joint.d)
 
 
-def dh_tip(joint: DHJoint):
+def dh_tip(joint: DHJoint) -> np.ndarray:
     """Fixed part ``Tx(a) Rx(alpha)`` from link frame L_i to DH frame i (4, 4)."""
     return translation([joint.a, 0.0, 0.0]) @ rot_x(joint.alpha)
 
 
-def joint_origin(parent: DHJoint | None, joint: DHJoint):
+def joint_origin(parent: DHJoint | None, joint: DHJoint) -> np.ndarray:
     """Pose of `joint`'s zero-position frame in its parent link frame (4, 4); None for the base."""
     tip = np.eye(4) if parent is None else dh_tip(parent)
     return tip @ link_origin(joint)
 
 
-def link_frames(joints, q):
+def link_frames(joints: Sequence[DHJoint], q: ArrayLike) -> np.ndarray:
     """Link frames L_1..L_n in DH frame 0 at positions q (T, n): shape (T, n, 4, 4)."""
     q = np.asarray(q, dtype=np.float64)
     if q.ndim != 2 or q.shape[1] != len(joints):
@@ -100,13 +102,13 @@ def link_frames(joints, q):
     return np.stack(frames, axis=1) if frames else np.zeros((q.shape[0], 0, 4, 4))
 
 
-def dh_frames(joints, q):
+def dh_frames(joints: Sequence[DHJoint], q: ArrayLike) -> np.ndarray:
     """DH frames 1..n in DH frame 0 at positions q (T, n): shape (T, n, 4, 4)."""
     tips = np.stack([dh_tip(j) for j in joints]) if joints else np.zeros((0, 4, 4))
     return link_frames(joints, q) @ tips
 
 
-def xyz_rpy(X):
+def xyz_rpy(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Translation [m] and roll-pitch-yaw [rad] (URDF convention R = Rz Ry Rx) of a pose X (4, 4)."""
     R = X[:3, :3]
     pitch = np.arctan2(-R[2, 0], np.hypot(R[0, 0], R[1, 0]))

@@ -11,8 +11,10 @@ k and k+1) is driven by column ``joint_signals[k]`` of the joint-signal array q.
 """
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from robogp.models.checks import check_seed
@@ -21,6 +23,10 @@ from . import _urdf
 from .camera import look_at
 from .dh import DHJoint, link_frames, translation
 from .tags import NUM_TAG_IMAGES, tag_png
+
+if TYPE_CHECKING:
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.multibody.tree import ModelInstanceIndex
 
 LENGTH_RANGE = (0.05, 0.3)            # |a|, |d| drawn in this range, random sign [m]
 MARKER_OFFSET = 0.1                   # marker origin within ±this of the link origin, per axis [m]
@@ -54,7 +60,7 @@ class RandomChain:
         """Kind of each chain joint, base first: "revolute" or "prismatic"."""
         return tuple(j.kind for j in self.joints)
 
-    def chain_positions(self, q) -> np.ndarray:
+    def chain_positions(self, q: ArrayLike) -> np.ndarray:
         """Joint signals q (T, J) reordered along the chain: column k drives joint_k+1 [rad or m]."""
         q = np.asarray(q, dtype=np.float64)
         J = len(self.joints)
@@ -62,7 +68,7 @@ class RandomChain:
             raise ValueError(f"q: expected shape (T, {J}) [rad or m], got {q.shape}")
         return q[:, list(self.joint_signals)]
 
-    def marker_poses(self, q) -> np.ndarray:
+    def marker_poses(self, q: ArrayLike) -> np.ndarray:
         """Pose X_CM of every marker in the camera frame at joint signals q (T, J): (T, M, 4, 4) [m].
 
         Column m of the result is marker m (tag id m), whatever link carries it.
@@ -75,7 +81,7 @@ class RandomChain:
         poses[:, list(self.marker_sequence)] = X_CM_by_link
         return poses
 
-    def add_to(self, plant):
+    def add_to(self, plant: "MultibodyPlant") -> "ModelInstanceIndex":
         """Parse the chain into a MultibodyPlant, weld link_0 at the world origin; return the model instance."""
         from pydrake.multibody.parsing import Parser
 
@@ -108,30 +114,30 @@ def random_chain(n_links: int, seed: int) -> RandomChain:
     return RandomChain(n_links, seed, joints, joint_signals, marker_sequence, X_LM, X_WC, urdf)
 
 
-def _signed_length(rng):
+def _signed_length(rng: np.random.Generator) -> float:
     return float(rng.choice([-1.0, 1.0]) * rng.uniform(*LENGTH_RANGE))
 
 
-def _draw_joint(rng):
+def _draw_joint(rng: np.random.Generator) -> DHJoint:
     kind = str(rng.choice(["revolute", "prismatic"]))
     theta, alpha = rng.uniform(-np.pi, np.pi, 2)
     return DHJoint(kind, float(theta), _signed_length(rng), _signed_length(rng), float(alpha))
 
 
-def _draw_marker_sequence(rng, n_links):
+def _draw_marker_sequence(rng: np.random.Generator, n_links: int) -> tuple[int, ...]:
     while True:                                               # a sorted order would hide bugs
         order = tuple(int(i) for i in rng.permutation(n_links))
         if n_links < 3 or order != tuple(sorted(order)):
             return order
 
 
-def _draw_marker_pose(rng):
+def _draw_marker_pose(rng: np.random.Generator) -> np.ndarray:
     X = translation(rng.uniform(-MARKER_OFFSET, MARKER_OFFSET, 3))
     X[:3, :3] = Rotation.random(random_state=rng).as_matrix()
     return X
 
 
-def _draw_camera(rng, joints):
+def _draw_camera(rng: np.random.Generator, joints: Sequence[DHJoint]) -> np.ndarray:
     origins = link_frames(joints, np.zeros((1, len(joints))))[0, :, :3, 3]
     centre = np.vstack([np.zeros((1, 3)), origins]).mean(axis=0)
     distance = rng.uniform(*CAMERA_DISTANCE)
@@ -141,7 +147,7 @@ def _draw_camera(rng, joints):
     return look_at(centre + distance * direction, centre)
 
 
-def _chain_urdf(joints, marker_sequence, X_LM, seed):
+def _chain_urdf(joints: Sequence[DHJoint], marker_sequence: Sequence[int], X_LM: np.ndarray, seed: int) -> str:
     inertia = _urdf.solid_cylinder_inertia(_LINK_MASS, 0.03, 0.1, (0, 0, 1))
     bodies, frames = [], []
     for k, marker in enumerate(marker_sequence):

@@ -13,6 +13,7 @@ The tags face a camera at UR10_CAMERA_POSITION when the arm is at UR10_Q_REF.
 """
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _urdf
 from .camera import look_at
@@ -82,7 +83,7 @@ _MARKER_MOUNTS = (
 _COLOURS = ((0.25, 0.27, 0.3, 1.0), (0.62, 0.66, 0.7, 1.0))
 
 
-def dh_forward_kinematics(q) -> np.ndarray:
+def dh_forward_kinematics(q: ArrayLike) -> np.ndarray:
     """DH frames 1..6 of the UR10 in its base frame at joint angles q (6,) or (T, 6) [rad].
 
     Returns (6, 4, 4) or (T, 6, 4, 4) homogeneous transforms [m]; index 5 is the flange
@@ -95,7 +96,7 @@ def dh_forward_kinematics(q) -> np.ndarray:
     return frames[0] if q.ndim == 1 else frames
 
 
-def ur10_link_frames(q) -> np.ndarray:
+def ur10_link_frames(q: ArrayLike) -> np.ndarray:
     """URDF link frames link_0..link_6 in the base frame at q (T, 6) [rad]: (T, 7, 4, 4)."""
     q = np.asarray(q, dtype=np.float64)
     base = np.broadcast_to(np.eye(4), (q.shape[0], 1, 4, 4))
@@ -127,7 +128,7 @@ def ur10_marker_poses() -> np.ndarray:
     return np.stack(poses)
 
 
-def _plate_frame(centre, normal, spin):
+def _plate_frame(centre: np.ndarray, normal: np.ndarray, spin: float) -> np.ndarray:
     helper = np.array([0.0, 0.0, 1.0]) if abs(normal[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
     x = np.cross(helper, normal)
     x /= np.linalg.norm(x)
@@ -171,7 +172,7 @@ _HEADER = (
 )
 
 
-def _link_inertial(i):
+def _link_inertial(i: int) -> str:
     if i == 0:
         inertia = _urdf.solid_cylinder_inertia(UR10_BASE_MASS, 0.095, 0.08, (0, 0, 1))
         return _urdf.inertial(UR10_BASE_MASS, (0, 0, 0.04), inertia)

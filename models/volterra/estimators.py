@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from robogp.models.gp import ExactGP
 from robogp.models.kernels import IPK, MPK, PK, SEDMPK, Constant, Kernel
@@ -50,7 +51,7 @@ class VolterraModel:
         return self.output_scale * self.gp.predict(lagged_inputs(u, self.memory), return_var=False)
 
 
-def fit_volterra(u, y, memory: int, order: int, kernel: str = "MPK", seed: int = 0,
+def fit_volterra(u: ArrayLike, y: ArrayLike, memory: int, order: int, kernel: str = "MPK", seed: int = 0,
                  restarts: int = 0, max_iter: int = 200, noise_std: float = 0.3,
                  warm_start: int | None = None, fine_iter: int = 15) -> VolterraModel:
     """Fits a GP Volterra model of `order` r and `memory` m to input u (T,) and output y (T,).

@@ -6,6 +6,7 @@ Signals are 1-D numpy arrays over time steps k = 0..T-1; the input is 0 before k
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.signal import lfilter
 
 WIENER_NUMERATOR = (0.0, 10.0)             # 10 q⁻¹
@@ -55,7 +56,7 @@ def fit_percent(z: np.ndarray, z_hat: np.ndarray) -> float:
     return float(100.0 * (1.0 - np.abs(z - z_hat).sum() / np.abs(z - z.mean()).sum()))
 
 
-def _check_signal(signal, name: str) -> np.ndarray:
+def _check_signal(signal: ArrayLike, name: str) -> np.ndarray:
     array = np.asarray(signal, dtype=np.float64)
     if array.ndim != 1 or array.size == 0:
         raise ValueError(f"{name} must be a non-empty 1-D sequence, got shape {array.shape}")
