@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from robogp.models.datasets import Dataset
 
@@ -70,18 +72,18 @@ class DatasetReplay(LeafSystem):
         """Index of the sample held at time t [s] (the first one before the recording)."""
         return max(int(np.searchsorted(self._dataset.time, t, side="right")) - 1, 0)
 
-    def _calc_signal(self, name: str):
+    def _calc_signal(self, name: str) -> Callable[[Context, BasicVector], None]:
         column = getattr(self._dataset, name)
 
-        def calc(context, output: BasicVector):
+        def calc(context: Context, output: BasicVector) -> None:
             output.SetFromVector(column[self.sample_index(context.get_time())])
         return calc
 
-    def _calc_state(self, context, output: BasicVector):
+    def _calc_state(self, context: Context, output: BasicVector) -> None:
         i = self.sample_index(context.get_time())
         output.SetFromVector(np.concatenate([self._dataset.q[i], self._dataset.qd[i]]))
 
-    def _calc_valid(self, context, output: BasicVector):
+    def _calc_valid(self, context: Context, output: BasicVector) -> None:
         t = context.get_time()
         finite = self._finite[self.sample_index(t)]
         inside = self._dataset.time[0] <= t <= self._end

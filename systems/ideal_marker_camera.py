@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import Frame
+from pydrake.systems.framework import Context, LeafSystem, State
 from scipy.spatial.transform import Rotation
 
 from robogp.models.kinematics.markers import MarkerObservations
@@ -29,8 +32,8 @@ class IdealMarkerCamera(LeafSystem):
     rerun is identical. Discrete: every `period` seconds.
     """
 
-    def __init__(self, plant, markers: dict, X_WC, period: float, position_std: float = 0.0,
-                 rotation_std: float = 0.0, seed: int = 0):
+    def __init__(self, plant: MultibodyPlant, markers: dict[int, Frame], X_WC: ArrayLike, period: float,
+                 position_std: float = 0.0, rotation_std: float = 0.0, seed: int = 0):
         super().__init__()
         if not period > 0 or position_std < 0 or rotation_std < 0:
             raise ValueError(f"period, position_std, rotation_std: expected > 0, ≥ 0, ≥ 0, got "
@@ -46,7 +49,7 @@ class IdealMarkerCamera(LeafSystem):
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
         self.DeclareStateOutputPort("marker_observations", self._observations)
 
-    def _update(self, context, state):
+    def _update(self, context: Context, state: State) -> None:
         X_WB = self._body_poses.Eval(context)
         rng = np.random.default_rng([self._seed, round(context.get_time() / self._period)])
         poses = {tag: self._noisy(self._X_CW @ X_WB[body].GetAsMatrix4() @ X_BM, rng)
@@ -54,7 +57,7 @@ class IdealMarkerCamera(LeafSystem):
         observations = MarkerObservations.of(context.get_time(), poses, {tag: 0.0 for tag in poses})
         state.get_mutable_abstract_state(self._observations).set_value(observations)
 
-    def _noisy(self, X, rng):
+    def _noisy(self, X: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         position_std, rotation_std = self._noise
         X = X.copy()
         X[:3, 3] += rng.normal(0.0, position_std, 3)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem, ValueProducer
 
 from robogp.models.friction import FrictionParameters, friction_step, initial_memory
 
@@ -52,15 +52,15 @@ class JointFriction(LeafSystem):
     def params(self) -> FrictionParameters:
         return self._params
 
-    def _calc_step(self, context, value):
+    def _calc_step(self, context: Context, value: AbstractValue) -> None:
         x = self._joint_state.Eval(context)
         n = self._params.num_joints
         memory = context.get_discrete_state(self._memory).get_value()
         value.set_value(np.concatenate(friction_step(self._params, x[:n], x[n:], memory)))
 
-    def _calc_torque(self, context, output: BasicVector):
+    def _calc_torque(self, context: Context, output: BasicVector) -> None:
         output.SetFromVector(self._step.Eval(context)[:self._params.num_joints])
 
-    def _update(self, context, discrete_state):
+    def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         memory = self._step.Eval(context)[self._params.num_joints:]
         discrete_state.get_mutable_vector(self._memory).SetFromVector(memory)

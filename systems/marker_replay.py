@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from typing import Iterable
+
 import numpy as np
+from numpy.typing import ArrayLike
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import BasicVector, Context, LeafSystem
 
 from robogp.models.kinematics.markers import MarkerObservations
 
@@ -30,7 +33,7 @@ class MarkerReplay(LeafSystem):
     simulate to `end_time` to deliver every sample.
     """
 
-    def __init__(self, time, q, marker_poses, ids):
+    def __init__(self, time: ArrayLike, q: ArrayLike, marker_poses: ArrayLike, ids: Iterable[int]):
         super().__init__()
         time = np.asarray(time, dtype=np.float64)
         q = np.asarray(q, dtype=np.float64)
@@ -59,7 +62,7 @@ class MarkerReplay(LeafSystem):
         plus 1.5 periods (Drake runs the updates at t only when simulating past t)."""
         return float(self._time[-1] + 3.0 * self._half)
 
-    def _calc_observations(self, context, output):
+    def _calc_observations(self, context: Context, output: AbstractValue) -> None:
         k = int(np.searchsorted(self._time, context.get_time() - self._half, side="right")) - 1
         if k < 0:
             output.set_value(MarkerObservations(-1.0))
@@ -68,6 +71,6 @@ class MarkerReplay(LeafSystem):
         poses = {tag: self._poses[k, m].copy() for m, tag in enumerate(self._ids) if seen[m]}
         output.set_value(MarkerObservations.of(self._time[k], poses, {tag: np.nan for tag in poses}))
 
-    def _calc_q(self, context, output: BasicVector):
+    def _calc_q(self, context: Context, output: BasicVector) -> None:
         k = int(np.searchsorted(self._time, context.get_time() + self._half, side="right")) - 1
         output.SetFromVector(self._q[max(k, 0)])

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
 from robogp.models.mcpilco import RBFPolicy
 
@@ -50,7 +50,7 @@ class MCPilcoPolicy(LeafSystem):
     def policy(self) -> RBFPolicy:
         return self._policy
 
-    def _update(self, context, discrete_state):
+    def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         x = self._state.Eval(context)
         if not np.isfinite(x).all():
             discrete_state.get_mutable_vector(self._valid_state).SetAtIndex(0, 0.0)

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Iterable
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import Context, LeafSystem, State
 
 from robogp.models.kinematics import GPForwardKinematics, KinematicStructure, identify_structure
 
@@ -51,7 +52,7 @@ class StructureIdentifier(LeafSystem):
     identifies every `identify_period` s; `identify_now(context)` on demand.
     """
 
-    def __init__(self, ids, num_joints: int, period: float, identify_period: float,
+    def __init__(self, ids: Iterable[int], num_joints: int, period: float, identify_period: float,
                  xi_t: float = 0.02, xi_o: float = 0.1, stable: int = 2, fk_samples: int = 100, seed: int = 0):
         super().__init__()
         self._ids, self._xi, self._stable = tuple(int(i) for i in ids), (xi_t, xi_o), int(stable)
@@ -67,7 +68,7 @@ class StructureIdentifier(LeafSystem):
         self.DeclareStateOutputPort("kinematic_structure", self._estimate)
         self.DeclareStateOutputPort("forward_kinematics", self._fk)
 
-    def _sample(self, context, state):
+    def _sample(self, context: Context, state: State) -> None:
         observations, q = self._poses.Eval(context), np.array(self._q.Eval(context))
         state.get_mutable_abstract_state(self._last_q).set_value((context.get_time(), q))
         time_q, q_then = context.get_abstract_state(self._last_q).get_value()
@@ -78,19 +79,19 @@ class StructureIdentifier(LeafSystem):
         updated = _Samples(samples.poses + (observations.as_array(self._ids),), samples.q + (q_then,))
         state.get_mutable_abstract_state(self._samples).set_value(updated)
 
-    def data(self, context) -> tuple[np.ndarray, np.ndarray]:
+    def data(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
         """The accumulated marker poses (T, M, 4, 4) [m] and joint signals (T, J)."""
         samples = context.get_abstract_state(self._samples).get_value()
         if not samples.q:
             return np.empty((0, len(self._ids), 4, 4)), np.empty((0, self._q.size()))
         return np.stack(samples.poses), np.stack(samples.q)
 
-    def identify_now(self, context) -> StructureEstimate:
+    def identify_now(self, context: Context) -> StructureEstimate:
         """Identifies from the samples so far and writes the result into `context`."""
         self._identify(context, context.get_mutable_state())
         return context.get_abstract_state(self._estimate).get_value()
 
-    def _identify(self, context, state):
+    def _identify(self, context: Context, state: State) -> None:
         poses, q = self.data(context)
         if len(q) < 2:
             return
@@ -103,7 +104,7 @@ class StructureIdentifier(LeafSystem):
         if estimate.converged and context.get_abstract_state(self._fk).get_value() is None:
             state.get_mutable_abstract_state(self._fk).set_value(self._train(structure, poses, q))
 
-    def _train(self, structure: KinematicStructure, poses, q) -> GPForwardKinematics:
+    def _train(self, structure: KinematicStructure, poses: np.ndarray, q: np.ndarray) -> GPForwardKinematics:
         last = structure.marker_sequence[-1]
         seen = np.flatnonzero(np.isfinite(poses[:, last, 0, 0]))
         rows = np.random.default_rng(self._seed).permutation(seen)[: self._fk_samples]
