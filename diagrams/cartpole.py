@@ -18,7 +18,7 @@ from robogp.diagrams.robot_diagram import (
 )
 from robogp.models.drives import CARTPOLE_DRIVE
 from robogp.models.robots import CARTPOLE_GRAVITY, cartpole_sdf
-from robogp.models.trajectories import random_sinusoids
+from robogp.models.trajectories import JointTrajectory, SumOfSinusoids, random_sinusoids
 
 
 @dataclass
@@ -36,7 +36,8 @@ class CartPoleConfig(RobotDiagramConfig):
 
 
 def make_cartpole_diagram(config: CartPoleConfig | None = None, meshcat: Meshcat | None = None,
-                          *, trajectory=None) -> tuple[Diagram, MultibodyPlant, RobotHandles]:
+                          *, trajectory: JointTrajectory | None = None
+                          ) -> tuple[Diagram, MultibodyPlant, RobotHandles]:
     """The cart-pole under a PID loop on the cart position (1-joint trajectory), g = 9.82."""
     return build_robot_diagram(CARTPOLE_SPEC, config or CartPoleConfig(), meshcat, trajectory)
 
@@ -46,7 +47,7 @@ def _add_cartpole(plant: MultibodyPlant, config: CartPoleConfig) -> None:
     plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -CARTPOLE_GRAVITY])
 
 
-def _cartpole_trajectory(config: CartPoleConfig, plant: MultibodyPlant):
+def _cartpole_trajectory(config: CartPoleConfig, plant: MultibodyPlant) -> SumOfSinusoids:
     if config.trajectory != "sinusoids":
         raise ValueError(f"config.trajectory: expected 'sinusoids' for the cart-pole, "
                          f"got {config.trajectory!r}")

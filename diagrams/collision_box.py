@@ -22,16 +22,17 @@ arm at rest (every |q̇_j| below `rest_speed` from then to the window's end) [ms
 
 import time
 from dataclasses import dataclass, field, replace
+from typing import Sequence
 
 import numpy as np
 from pydrake.common import RandomDistribution
-from pydrake.geometry import Box, CollisionFilterDeclaration, GeometrySet
+from pydrake.geometry import Box, CollisionFilterDeclaration, GeometrySet, SceneGraph
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import ContactModel, CoulombFriction, MultibodyPlant
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.controllers import PidController
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import Context, DiagramBuilder
 from pydrake.systems.primitives import (
     Adder,
     Demultiplexer,
@@ -44,7 +45,7 @@ from pydrake.systems.primitives import (
 from pydrake.trajectories import PiecewisePolynomial
 
 from robogp.diagrams.collision_scenario import HeldStart, scenario_config, simulate_with_pushes, ur10_plant
-from robogp.diagrams.robot_diagram import add_model_file, add_robot_plant
+from robogp.diagrams.robot_diagram import RobotDiagramConfig, add_model_file, add_robot_plant
 from robogp.diagrams.ur10 import UR10_SPEC, UR10_TOOL_FRAME
 from robogp.models.collision import (
     ESTIMATORS,
@@ -122,7 +123,7 @@ def _quintic(s: float) -> float:
     return 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5
 
 
-def _add_box(plant: MultibodyPlant, pose: RigidTransform, size) -> None:
+def _add_box(plant: MultibodyPlant, pose: RigidTransform, size: Sequence[float]) -> None:
     plant.RegisterCollisionGeometry(plant.world_body(), pose, Box(*size), "box", CoulombFriction(0.5, 0.5))
 
 
@@ -144,7 +145,7 @@ def build_box_diagram(cfg: BoxScenarioConfig, monitor: HeldMonitor, reaction: st
         raise ValueError(f"reaction: expected one of {REACTIONS}, got {reaction!r}")
     config = replace(scenario_config(cfg.seed), duration=_duration(cfg))
     pose = box_pose(cfg)
-    def add_model(plant, c):
+    def add_model(plant: MultibodyPlant, c: RobotDiagramConfig) -> None:
         add_model_file(plant, ur10_urdf(markers=True), "link_0")
         _add_box(plant, pose, cfg.box_size)
         plant.set_contact_model(ContactModel.kPoint)
@@ -196,7 +197,7 @@ def build_box_diagram(cfg: BoxScenarioConfig, monitor: HeldMonitor, reaction: st
     return BoxDiagram(builder.Build(), plant, pid, friction, detector, block)
 
 
-def _allow_box_contacts(plant: MultibodyPlant, graph) -> None:
+def _allow_box_contacts(plant: MultibodyPlant, graph: SceneGraph) -> None:
     """Contacts between the box (the world's geometry) and the robot (the builder filtered
     every pair out)."""
     box = plant.GetCollisionGeometriesForBody(plant.world_body())
@@ -206,7 +207,8 @@ def _allow_box_contacts(plant: MultibodyPlant, graph) -> None:
         CollisionFilterDeclaration().AllowBetween(GeometrySet(box), GeometrySet(robot)))
 
 
-def _connect_monitor(builder, monitor, plant, state, reference, to_current, limit, cfg: BoxScenarioConfig,
+def _connect_monitor(builder: DiagramBuilder, monitor: CollisionMonitor, plant: MultibodyPlant, state: Demultiplexer,
+                     reference: TrajectorySource, to_current: MatrixGain, limit: Saturation, cfg: BoxScenarioConfig,
                      n: int) -> None:
     """q, q̇ and q̈ of the plant, e_q = q_d − q and ė_q, the commanded current and the
     measured one (the motor current + N(0, current_noise_std²) drawn every monitor period)."""
@@ -277,7 +279,7 @@ def settle(cfg: BoxScenarioConfig, monitor: HeldMonitor) -> dict:
             "friction": box.friction.GetMyContextFromRoot(context).get_discrete_state_vector().CopyToVector()}
 
 
-def contact_force(plant: MultibodyPlant, plant_context) -> float:
+def contact_force(plant: MultibodyPlant, plant_context: Context) -> float:
     """|Σ F| [N] of the point contacts at the present state."""
     results = plant.get_contact_results_output_port().Eval(plant_context)
     total = np.zeros(3)
@@ -286,7 +288,8 @@ def contact_force(plant: MultibodyPlant, plant_context) -> float:
     return float(np.linalg.norm(total))
 
 
-def box_figures(cfg: BoxScenarioConfig, time_s, force, flag, speed, reacting) -> dict:
+def box_figures(cfg: BoxScenarioConfig, time_s: np.ndarray, force: np.ndarray, flag: np.ndarray, speed: np.ndarray,
+                reacting: np.ndarray) -> dict:
     """The figures of merit from the per-step records (T,) each (module docstring)."""
     touching = np.flatnonzero(force > 0.0)
     if touching.size == 0:                  # e.g. a reflex set off before the box: nothing to measure

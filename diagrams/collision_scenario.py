@@ -21,12 +21,15 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass, replace
+from typing import Iterable
 
 import numpy as np
+from numpy.typing import ArrayLike
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce, MultibodyPlant
-from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.multibody.tree import JacobianWrtVariable, RigidBody
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.framework import System
 
 from robogp.diagrams.robot_diagram import RobotSpec, add_model_file, build_robot_diagram
 from robogp.diagrams.simulation import _dataset, _set_initial_state
@@ -34,7 +37,7 @@ from robogp.diagrams.ur10 import UR10_TOOL_FRAME, UR10Config, make_ur10_diagram,
 from robogp.models.checks import check_seed
 from robogp.models.datasets import Dataset
 from robogp.models.robots import UR10_Q_REF, ur10_urdf
-from robogp.models.trajectories import QuinticWaypoints, random_hemisphere_waypoints
+from robogp.models.trajectories import JointTrajectory, QuinticWaypoints, SplineTrajectory, random_hemisphere_waypoints
 
 PUSH_LINKS = ("link_2", "link_3", "link_4", "link_5", "link_6")
 
@@ -73,7 +76,7 @@ def ur10_plant() -> MultibodyPlant:
     return plant
 
 
-def reaching_with_rests(num_points: int, seed: int, *, rest_range=(0.3, 2.0),
+def reaching_with_rests(num_points: int, seed: int, *, rest_range: tuple[float, float] = (0.3, 2.0),
                         max_joint_speed: float = 1.0, wrist_range: float = 1.5) -> QuinticWaypoints:
     """Reaching `num_points` random hemisphere points from UR10_Q_REF, resting a random
     U[rest_range] [s] at each (a repeated way-point). Joint 6 does not move the flange,
@@ -99,12 +102,12 @@ def reaching_with_rests(num_points: int, seed: int, *, rest_range=(0.3, 2.0),
     return QuinticWaypoints(np.vstack([waypoints[:1], points]), durations)
 
 
-def wrap_angle(angle):
+def wrap_angle(angle: ArrayLike) -> np.ndarray:
     """`angle` [rad] wrapped into (−π, π]."""
     return np.pi - np.mod(np.pi - np.asarray(angle, dtype=np.float64), 2.0 * np.pi)
 
 
-def circle_then_rest(config: UR10Config, revolutions: float = 1.0):
+def circle_then_rest(config: UR10Config, revolutions: float = 1.0) -> SplineTrajectory:
     """The UR10's circle (`ur10_circle`) of `config` (radius, speed), `revolutions` turns;
     it holds its end at rest after."""
     return ur10_circle(ur10_plant(), config, revolutions)
@@ -115,7 +118,7 @@ def body_centre(plant: MultibodyPlant, body: str) -> tuple[float, float, float]:
     return tuple(float(v) for v in plant.GetBodyByName(body).default_com())
 
 
-def tangent_direction(plant: MultibodyPlant, q, body: str) -> np.ndarray:
+def tangent_direction(plant: MultibodyPlant, q: ArrayLike, body: str) -> np.ndarray:
     """The horizontal unit vector at `body`'s centre of mass tangent to circles about the
     base z axis."""
     context = plant.CreateDefaultContext()
@@ -126,8 +129,9 @@ def tangent_direction(plant: MultibodyPlant, q, body: str) -> np.ndarray:
     return tangent / max(np.linalg.norm(tangent), 1e-9)
 
 
-def joint1_pushes(trajectory, starts, seed: int, force_range=(40.0, 80.0),
-                  duration_range=(0.5, 1.0)) -> list[Push]:
+def joint1_pushes(trajectory: JointTrajectory, starts: Iterable[float], seed: int,
+                  force_range: tuple[float, float] = (40.0, 80.0),
+                  duration_range: tuple[float, float] = (0.5, 1.0)) -> list[Push]:
     """Pushes on link_3's centre of mass, tangent to the base axis (mostly joint 1), of
     random sign, peak force U[force_range] [N] and duration U[duration_range] [s]."""
     rng = np.random.default_rng([check_seed(seed), 11])
@@ -141,8 +145,9 @@ def joint1_pushes(trajectory, starts, seed: int, force_range=(40.0, 80.0),
     return pushes
 
 
-def random_link_pushes(trajectory, starts, seed: int, force_range=(40.0, 80.0),
-                       duration_range=(0.5, 1.0), max_tilt: float = np.pi / 4) -> list[Push]:
+def random_link_pushes(trajectory: JointTrajectory, starts: Iterable[float], seed: int,
+                       force_range: tuple[float, float] = (40.0, 80.0),
+                       duration_range: tuple[float, float] = (0.5, 1.0), max_tilt: float = np.pi / 4) -> list[Push]:
     """Pushes on random links of PUSH_LINKS at their origins: the tangent direction of
     random sign tilted up or down by U[−max_tilt, max_tilt] [rad]."""
     rng = np.random.default_rng([check_seed(seed), 13])
@@ -159,7 +164,7 @@ def random_link_pushes(trajectory, starts, seed: int, force_range=(40.0, 80.0),
     return pushes
 
 
-def push_joint_torques(trajectory, pushes: list[Push]) -> np.ndarray:
+def push_joint_torques(trajectory: JointTrajectory, pushes: list[Push]) -> np.ndarray:
     """Jᵀ F_peak of each push at the configuration where it starts (P, n) [N·m]."""
     plant = ur10_plant()
     context = plant.CreateDefaultContext()
@@ -178,9 +183,9 @@ def scenario_config(seed: int = 0) -> UR10Config:
     return UR10Config(friction=True, seed=check_seed(seed))
 
 
-def simulate_with_pushes(trajectory, pushes: list[Push], duration: float, *,
+def simulate_with_pushes(trajectory: JointTrajectory, pushes: list[Push], duration: float, *,
                          config: UR10Config | None = None, current_noise_std: float = 0.0,
-                         seed: int = 0, feedforward=None, hold: float = 0.0,
+                         seed: int = 0, feedforward: System | None = None, hold: float = 0.0,
                          robot: RobotSpec | None = None) -> tuple[Dataset, float]:
     """Simulates the UR10 (or `robot`, whose config `config` then is) on `trajectory` for
     `duration` [s] with `pushes`; returns the logged Dataset (measured current = drive
@@ -229,7 +234,7 @@ class HeldStart:
     def duration(self) -> float:
         return self.trajectory.duration + self.hold
 
-    def evaluate(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def evaluate(self, times: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """q, q̇, q̈ (T, n) at `times` (T,) [s]."""
         times = np.asarray(times, dtype=np.float64)
         q, qd, qdd = self.trajectory.evaluate(np.maximum(times - self.hold, 0.0))
@@ -268,7 +273,7 @@ def advance_with_pushes(simulator: Simulator, plant: MultibodyPlant, pushes: lis
     simulator.AdvanceTo(until)
 
 
-def _spatial_force(body, point, force: np.ndarray) -> ExternallyAppliedSpatialForce:
+def _spatial_force(body: RigidBody, point: ArrayLike, force: np.ndarray) -> ExternallyAppliedSpatialForce:
     applied = ExternallyAppliedSpatialForce()
     applied.body_index = body.index()
     applied.p_BoBq_B = np.asarray(point, dtype=np.float64)

@@ -12,12 +12,13 @@ from robogp.diagrams.robots import make_robot_diagram, robot_config, robot_name
 from robogp.diagrams.simulation import simulate
 from robogp.models.checks import check_seed
 from robogp.models.datasets import Dataset, write_dataset
+from robogp.models.trajectories import JointTrajectory
 
 
 def generate_dataset(robot: str | RobotSpec, duration: float, seed: int, *,
                      config: RobotDiagramConfig | None = None, path: Path | None = None,
                      torque_noise_std: float = 0.0, current_noise_std: float = 0.0,
-                     trajectory=None) -> Dataset:
+                     trajectory: JointTrajectory | None = None) -> Dataset:
     """Simulates `robot` (a name or a RobotSpec) for `duration` [s] on the trajectory drawn from `seed`.
 
     config: the robot's config (default: its defaults); its seed and duration are replaced

@@ -12,15 +12,20 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
+from typing import Callable
 
 import numpy as np
 from pydrake.geometry import Meshcat
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import Diagram
 
+from robogp.diagrams.robot_diagram import RobotHandles
 from robogp.diagrams.simulation import simulate
 from robogp.diagrams.ur10 import UR10Config, make_ur10_diagram
 from robogp.models.datasets import Dataset
 from robogp.models.drives import UR10_DRIVE
 from robogp.models.dynamics import InverseDynamicsEstimator
+from robogp.models.trajectories import JointTrajectory
 from robogp.systems.gp_inverse_dynamics_feedforward import GPInverseDynamicsFeedforward
 
 
@@ -44,7 +49,8 @@ class TrackingConfig:
 
 def make_ur10_feedforward_diagram(model: InverseDynamicsEstimator, config: UR10Config | None = None,
                                   meshcat: Meshcat | None = None, *, control_period: float = 1.0 / 512,
-                                  trajectory=None):
+                                  trajectory: JointTrajectory | None = None
+                                  ) -> tuple[Diagram, MultibodyPlant, RobotHandles]:
     """The UR10 under PD (config's kp, kd; ki forced to 0) plus `model`'s feed-forward
     torque every `control_period` [s]. Returns (diagram, plant, handles) as
     `make_ur10_diagram`; ``handles.feedforward`` is the block."""
@@ -79,7 +85,7 @@ def compare_tracking(models: dict[str, InverseDynamicsEstimator],
     return {name: _track(build, config.duration) for name, build in runs.items()}
 
 
-def _track(build, duration: float) -> dict[str, float]:
+def _track(build: Callable[[], tuple[Diagram, MultibodyPlant, RobotHandles]], duration: float) -> dict[str, float]:
     diagram, plant, handles = build()
     start = time.perf_counter()
     data = simulate(diagram, plant, handles, duration)

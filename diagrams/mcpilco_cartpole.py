@@ -14,6 +14,7 @@ from pydrake.geometry import Meshcat
 from robogp.diagrams.mcpilco_task import MCPilcoTask, load_task, run_task_trial, shipped_task
 from robogp.models.datasets import Dataset
 from robogp.models.mcpilco import MCPilcoConfig, RBFPolicy, Trial, trial_metrics
+from robogp.models.mcpilco.algorithm import RealSystem
 
 
 @functools.lru_cache(maxsize=1)
@@ -80,10 +81,10 @@ def run_cartpole_trial(config: CartPoleTrialConfig, policy: RBFPolicy | None = N
     return run_task_trial(config.task(), config.seed, policy, meshcat)
 
 
-def system_for(learner: MCPilcoConfig, system: CartPoleTrialConfig):
+def system_for(learner: MCPilcoConfig, system: CartPoleTrialConfig) -> RealSystem:
     """The real system of one seed: trial k on the Drake cart-pole, seeded by (seed, k)."""
 
-    def interact(trial: int, policy):
+    def interact(trial: int, policy: RBFPolicy | None) -> Trial:
         seed = int(np.random.SeedSequence([learner.seed, trial, 7]).generate_state(1)[0])
         config = replace(system, period=learner.period, duration=learner.trial_duration,
                          initial_mean=list(learner.initial_mean),

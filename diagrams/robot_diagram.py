@@ -16,15 +16,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 from pydrake.geometry import CollisionFilterDeclaration, GeometrySet, Meshcat, MeshcatVisualizer, SceneGraph
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
-from pydrake.multibody.tree import BodyIndex
+from pydrake.multibody.tree import BodyIndex, Joint, ModelInstanceIndex
 from pydrake.systems.controllers import InverseDynamicsController, PidController
-from pydrake.systems.framework import Diagram, DiagramBuilder, OutputPort, System
+from pydrake.systems.framework import Diagram, DiagramBuilder, InputPort, OutputPort, System
 from pydrake.systems.primitives import (
     Adder,
     Demultiplexer,
@@ -39,6 +39,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from robogp.models.checks import check_seed
 from robogp.models.drives import DriveParameters
 from robogp.models.friction import FrictionParameters
+from robogp.models.trajectories import JointTrajectory
 from robogp.systems.joint_friction import JointFriction
 
 CONTROLLERS = ("pid", "inverse_dynamics")
@@ -131,8 +132,8 @@ class RobotHandles:
 
 
 def build_robot_diagram(spec: RobotSpec, config: RobotDiagramConfig,
-                        meshcat: Meshcat | None = None, trajectory=None, feedforward=None
-                        ) -> tuple[Diagram, MultibodyPlant, RobotHandles]:
+                        meshcat: Meshcat | None = None, trajectory: JointTrajectory | None = None,
+                        feedforward: System | None = None) -> tuple[Diagram, MultibodyPlant, RobotHandles]:
     """The closed loop of `spec` under `config`; `trajectory` overrides the configured one.
 
     feedforward: a System with inputs desired_state (2n) and desired_acceleration (n) and
@@ -152,7 +153,7 @@ def build_robot_diagram(spec: RobotSpec, config: RobotDiagramConfig,
     control = add_joint_control(builder, plant, spec, config, joints, drive,
                                 split.get_output_port(0), split.get_output_port(1), feedforward)
 
-    def log(port):
+    def log(port: OutputPort) -> VectorLogSink:
         return LogVectorOutput(port, builder, config.log_period)
 
     visualizer = None
@@ -211,7 +212,7 @@ class JointControl:
 
 
 def add_joint_control(builder: DiagramBuilder, plant: MultibodyPlant, spec: RobotSpec,
-                      config: RobotDiagramConfig, joints, drive: DriveParameters,
+                      config: RobotDiagramConfig, joints: Sequence[Joint], drive: DriveParameters,
                       desired_state: OutputPort, desired_acceleration: OutputPort,
                       feedforward: System | None = None, reaction: System | None = None) -> JointControl:
     """The loop from the desired [q; q̇] (2n) and q̈ (n) to the plant's actuation:
@@ -256,7 +257,7 @@ def add_joint_control(builder: DiagramBuilder, plant: MultibodyPlant, spec: Robo
                         to_current.get_output_port(), limit.get_output_port())
 
 
-def _actuation_input(builder: DiagramBuilder, plant: MultibodyPlant, joints):
+def _actuation_input(builder: DiagramBuilder, plant: MultibodyPlant, joints: Sequence[Joint]) -> InputPort:
     """The plant's actuation input, through a permutation from the joints' order when the
     plant's actuators (a file's own first) come in another order."""
     order = [plant.get_joint_actuator(i).joint().index() for i in plant.GetJointActuatorIndices()]
@@ -269,7 +270,8 @@ def _actuation_input(builder: DiagramBuilder, plant: MultibodyPlant, joints):
     return gain.get_input_port()
 
 
-def _add_feedforward(builder, controller, feedforward, desired_state, desired_acceleration, n: int):
+def _add_feedforward(builder: DiagramBuilder, controller: System, feedforward: System | None,
+                     desired_state: OutputPort, desired_acceleration: OutputPort, n: int) -> OutputPort:
     """The controller's torque port, or (with `feedforward`) its sum with the feed-forward."""
     if feedforward is None:
         return controller.get_output_port(0)
@@ -294,7 +296,7 @@ def add_urdf_text(plant: MultibodyPlant, text: str, base_link: str | None = None
     weld_base(plant, instance, base_link)
 
 
-def weld_base(plant: MultibodyPlant, instance, base_link: str | None) -> None:
+def weld_base(plant: MultibodyPlant, instance: ModelInstanceIndex, base_link: str | None) -> None:
     """Welds `base_link`, or else the model's first body, to the world, unless the model
     already has a joint to the world."""
     if base_link is None:
@@ -331,7 +333,7 @@ def _actuated_joints(plant: MultibodyPlant, spec: RobotSpec) -> list:
     return [joint for joint in joints if joint.num_positions() == 1]
 
 
-def _add_drives(plant: MultibodyPlant, joints, drive: DriveParameters) -> None:
+def _add_drives(plant: MultibodyPlant, joints: Sequence[Joint], drive: DriveParameters) -> None:
     """One actuator a joint (unless the file declares it) with the drive's rotor and damping."""
     for k, joint in enumerate(joints):
         actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices()
@@ -359,7 +361,8 @@ def _state_selector(plant: MultibodyPlant, joint_indices: np.ndarray) -> np.ndar
     return S
 
 
-def _add_controller(builder, plant, spec: RobotSpec, config: RobotDiagramConfig, n: int):
+def _add_controller(builder: DiagramBuilder, plant: MultibodyPlant, spec: RobotSpec, config: RobotDiagramConfig,
+                    n: int) -> PidController | InverseDynamicsController:
     gains = [_gain(config, spec, name, n) for name in ("kp", "ki", "kd")]
     if config.controller == "pid":
         return builder.AddSystem(PidController(*gains))
@@ -379,7 +382,7 @@ def _gain(config: RobotDiagramConfig, spec: RobotSpec, name: str, n: int) -> np.
     return value
 
 
-def _reference_polynomial(trajectory, n: int, config: RobotDiagramConfig) -> PiecewisePolynomial:
+def _reference_polynomial(trajectory: JointTrajectory, n: int, config: RobotDiagramConfig) -> PiecewisePolynomial:
     """Cubic Hermite of [q; q̇; q̈] (3n rows) on knots every reference_sample_period."""
     if trajectory.num_joints != n:
         raise ValueError(f"trajectory: expected a width of {n} joints (the actuated joints), "

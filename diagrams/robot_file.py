@@ -15,15 +15,17 @@ import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass, fields, replace
 from functools import partial
 from pathlib import Path
+from typing import Any, Sequence
 
 import numpy as np
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import BodyIndex, Joint, RigidBody
 
 from robogp.diagrams.robot_diagram import RobotDiagramConfig, RobotSpec, add_model_file
 from robogp.models.drives import drive_for_efforts
 from robogp.models.friction import effort_scaled_friction
-from robogp.models.trajectories import random_sinusoids, within_limits
+from robogp.models.trajectories import SumOfSinusoids, random_sinusoids, within_limits
 
 JOINT_TYPES = {"revolute": "revolute", "prismatic": "prismatic"}     # Drake type name → ours
 BANDWIDTH = 20.0                # ω of the default PD gains [rad/s]
@@ -61,8 +63,8 @@ class JointData:
         return np.array([t == "prismatic" for t in self.types])
 
 
-def robot_from_file(path, *, base_link: str | None = None, actuated_joints=None,
-                    **overrides) -> RobotSpec:
+def robot_from_file(path: str | Path, *, base_link: str | None = None, actuated_joints: Sequence[str] | None = None,
+                    **overrides: Any) -> RobotSpec:
     """The RobotSpec of the fixed-base serial arm in the URDF or SDF `path` (module docstring).
 
     base_link: the body welded to the world (default: the file's own weld, or its first
@@ -142,7 +144,7 @@ def checked_plant(path: Path, base_link: str | None) -> MultibodyPlant:
     return plant
 
 
-def _check_tree(path: Path, joints, world) -> None:
+def _check_tree(path: Path, joints: Sequence[Joint], world: BodyIndex) -> None:
     """A closed chain: a link that is the child of more than one joint."""
     parents: dict[str, list[str]] = {}
     for joint in joints:
@@ -154,7 +156,7 @@ def _check_tree(path: Path, joints, world) -> None:
                          f"{next(iter(closing.values()))}); expected a serial chain")
 
 
-def _file_masses(root) -> dict[str, float]:
+def _file_masses(root: ElementTree.Element) -> dict[str, float]:
     """Link masses [kg] as a URDF gives them (0 without an inertial; Drake turns a zero mass
     with a rotational inertia into 1 kg)."""
     if root.tag != "robot":
@@ -166,14 +168,14 @@ def _file_masses(root) -> dict[str, float]:
     return masses
 
 
-def _check_masses(path: Path, plant: MultibodyPlant, joints, file_masses: dict[str, float]) -> None:
+def _check_masses(path: Path, plant: MultibodyPlant, joints: Sequence[Joint], file_masses: dict[str, float]) -> None:
     """Every link a revolute or prismatic joint moves carries mass, itself or with the links welded to it."""
     children: dict[int, list] = {}
     for joint in joints:
         if joint.type_name() == "weld":
             children.setdefault(int(joint.parent_body().index()), []).append(joint.child_body())
 
-    def mass(body) -> float:
+    def mass(body: RigidBody) -> float:
         own = file_masses.get(body.name(), body.default_mass())
         return own + sum(mass(child) for child in children.get(int(body.index()), []))
 
@@ -183,7 +185,8 @@ def _check_masses(path: Path, plant: MultibodyPlant, joints, file_masses: dict[s
                              f"{joint.name()!r}, has no mass; expected a mass > 0 kg")
 
 
-def _joint_data(plant: MultibodyPlant, path: Path, actuated_joints, overrides: dict) -> JointData:
+def _joint_data(plant: MultibodyPlant, path: Path, actuated_joints: Sequence[str] | None,
+                overrides: dict) -> JointData:
     if actuated_joints is None:
         joints = [plant.get_joint(i) for i in plant.GetJointIndices() if plant.get_joint(i).type_name() in JOINT_TYPES]
     else:
@@ -223,7 +226,7 @@ def _file_efforts(path: Path) -> dict[str, float]:
     return efforts
 
 
-def _require_finite(values: np.ndarray, names, what: str, override: str) -> None:
+def _require_finite(values: np.ndarray, names: Sequence[str], what: str, override: str) -> None:
     missing = [name for name, value in zip(names, values) if not np.isfinite(value)]
     if missing:
         raise ValueError(f"joints {missing}: the file gives no {what} limit; expected it there or "
@@ -268,7 +271,7 @@ def _add_from_file(path: Path, base_link: str | None, plant: MultibodyPlant, con
 
 
 def _sinusoids_about_home(home: np.ndarray, velocity_limits: np.ndarray, names: tuple[str, ...],
-                          config: RobotFileConfig, plant: MultibodyPlant):
+                          config: RobotFileConfig, plant: MultibodyPlant) -> SumOfSinusoids:
     """config's random sinusoids about `home` (module docstring) for the joints `names`."""
     if config.trajectory != "sinusoids":
         raise ValueError(f"config.trajectory: expected 'sinusoids' for a robot from a file, "

@@ -5,13 +5,16 @@ from __future__ import annotations
 
 import importlib
 from dataclasses import replace
+from types import ModuleType
+from typing import Any
 
 from pydrake.geometry import Meshcat
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.framework import Diagram
+from pydrake.systems.framework import Diagram, System
 
 from robogp.diagrams.robot_diagram import RobotDiagramConfig, RobotHandles, RobotSpec, build_robot_diagram
 from robogp.diagrams.robot_file import RobotFileConfig, robot_from_file
+from robogp.models.trajectories import JointTrajectory
 
 # name -> (module, config class, builder); imported on use.
 ROBOTS: dict[str, tuple[str, str, str]] = {
@@ -24,7 +27,7 @@ __all__ = ["ROBOTS", "RobotFileConfig", "RobotSpec", "make_robot_diagram", "robo
            "robot_name"]
 
 
-def robot_config(robot: str | RobotSpec, **overrides) -> RobotDiagramConfig:
+def robot_config(robot: str | RobotSpec, **overrides: Any) -> RobotDiagramConfig:
     """The default config of `robot` (a name or a RobotSpec), with `overrides` (field=value) applied."""
     if isinstance(robot, RobotSpec):
         return replace(robot.default_config(), **overrides)
@@ -32,7 +35,8 @@ def robot_config(robot: str | RobotSpec, **overrides) -> RobotDiagramConfig:
 
 
 def make_robot_diagram(robot: str | RobotSpec, config: RobotDiagramConfig | None = None,
-                       meshcat: Meshcat | None = None, *, trajectory=None, feedforward=None
+                       meshcat: Meshcat | None = None, *, trajectory: JointTrajectory | None = None,
+                       feedforward: System | None = None
                        ) -> tuple[Diagram, MultibodyPlant, RobotHandles]:
     """The closed-loop diagram of `robot`: a name (see each robot's ``make_*_diagram``) or a
     RobotSpec (`build_robot_diagram`). feedforward: a torque System added to the
@@ -49,7 +53,7 @@ def robot_name(robot: str | RobotSpec) -> str:
     return robot.name if isinstance(robot, RobotSpec) else robot
 
 
-def _module(robot: str):
+def _module(robot: str) -> ModuleType:
     if robot not in ROBOTS:
         raise ValueError(f"robot: expected one of {tuple(ROBOTS)}, got {robot!r} (or a RobotSpec: robot_from_file)")
     return importlib.import_module(ROBOTS[robot][0])

@@ -20,7 +20,7 @@ from robogp.diagrams.robot_diagram import (
 from robogp.models.drives import SCARA_DRIVE
 from robogp.models.friction import scara_friction
 from robogp.models.robots import perturbed_scara_urdf, scara_urdf
-from robogp.models.trajectories import random_sinusoids, within_limits
+from robogp.models.trajectories import JointTrajectory, SumOfSinusoids, random_sinusoids, within_limits
 
 
 @dataclass
@@ -44,7 +44,7 @@ class ScaraConfig(RobotDiagramConfig):
 
 
 def make_scara_diagram(config: ScaraConfig | None = None, meshcat: Meshcat | None = None, *,
-                       trajectory=None) -> tuple[Diagram, MultibodyPlant, RobotHandles]:
+                       trajectory: JointTrajectory | None = None) -> tuple[Diagram, MultibodyPlant, RobotHandles]:
     """The SCARA under PID (or inverse-dynamics) control following `trajectory` (4 joints)."""
     return build_robot_diagram(SCARA_SPEC, config or ScaraConfig(), meshcat, trajectory)
 
@@ -56,7 +56,7 @@ def _add_scara(plant: MultibodyPlant, config: ScaraConfig) -> None:
         add_urdf_text(plant, perturbed_scara_urdf(config.kinematics_seed))
 
 
-def _scara_trajectory(config: ScaraConfig, plant: MultibodyPlant):
+def _scara_trajectory(config: ScaraConfig, plant: MultibodyPlant) -> SumOfSinusoids:
     if config.trajectory != "sinusoids":
         raise ValueError(f"config.trajectory: expected 'sinusoids' for the SCARA, "
                          f"got {config.trajectory!r}")

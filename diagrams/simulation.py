@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
-from pydrake.systems.framework import Diagram
+from pydrake.systems.framework import Context, Diagram
+from pydrake.systems.primitives import VectorLogSink
 
 from robogp.diagrams.robot_diagram import RobotHandles
 from robogp.models.datasets import Dataset
@@ -39,7 +40,7 @@ def simulate(diagram: Diagram, plant: MultibodyPlant, handles: RobotHandles, dur
     return _dataset(plant, handles, context, duration, metadata or {})
 
 
-def _set_initial_state(plant, handles: RobotHandles, context) -> None:
+def _set_initial_state(plant: MultibodyPlant, handles: RobotHandles, context: Context) -> None:
     plant_context = plant.GetMyMutableContextFromRoot(context)
     q, qd, _ = handles.trajectory.evaluate([0.0])
     positions = plant.GetPositions(plant_context)
@@ -50,8 +51,9 @@ def _set_initial_state(plant, handles: RobotHandles, context) -> None:
     plant.SetVelocities(plant_context, velocities)
 
 
-def _dataset(plant, handles: RobotHandles, context, duration: float, metadata: dict) -> Dataset:
-    def samples(logger):
+def _dataset(plant: MultibodyPlant, handles: RobotHandles, context: Context, duration: float,
+             metadata: dict) -> Dataset:
+    def samples(logger: VectorLogSink) -> tuple[np.ndarray, np.ndarray]:
         log = logger.FindLog(context)
         keep = log.sample_times() < duration - 1e-9
         return log.sample_times()[keep], log.data()[:, keep].T

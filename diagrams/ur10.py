@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.systems.framework import Diagram
+from pydrake.systems.framework import Diagram, System
 
 from robogp.diagrams.robot_diagram import (
     RobotDiagramConfig,
@@ -19,7 +19,14 @@ from robogp.diagrams.robot_diagram import (
 from robogp.models.drives import UR10_DRIVE
 from robogp.models.friction import ur10_friction
 from robogp.models.robots import UR10_Q_REF, ur10_urdf
-from robogp.models.trajectories import QuinticWaypoints, cartesian_circle, random_hemisphere_waypoints, random_sinusoids
+from robogp.models.trajectories import (
+    JointTrajectory,
+    QuinticWaypoints,
+    SplineTrajectory,
+    cartesian_circle,
+    random_hemisphere_waypoints,
+    random_sinusoids,
+)
 
 UR10_TOOL_FRAME = "dh_6"        # the flange (DH frame 6)
 
@@ -48,7 +55,7 @@ class UR10Config(RobotDiagramConfig):
 
 
 def make_ur10_diagram(config: UR10Config | None = None, meshcat: Meshcat | None = None, *,
-                      trajectory=None, feedforward=None
+                      trajectory: JointTrajectory | None = None, feedforward: System | None = None
                       ) -> tuple[Diagram, MultibodyPlant, RobotHandles]:
     """The UR10 under PID (or inverse-dynamics) control following `trajectory` (6 joints).
 
@@ -64,7 +71,7 @@ def _add_ur10(plant: MultibodyPlant, config: UR10Config) -> None:
     add_model_file(plant, ur10_urdf(markers=True), "link_0")
 
 
-def _ur10_trajectory(config: UR10Config, plant: MultibodyPlant):
+def _ur10_trajectory(config: UR10Config, plant: MultibodyPlant) -> JointTrajectory:
     tool = plant.GetFrameByName(UR10_TOOL_FRAME)
     if config.trajectory == "sinusoids":
         return random_sinusoids(UR10_Q_REF, config.position_std, config.num_sinusoids,
@@ -81,7 +88,7 @@ def _ur10_trajectory(config: UR10Config, plant: MultibodyPlant):
                      f"got {config.trajectory!r}")
 
 
-def ur10_circle(plant: MultibodyPlant, config: UR10Config, revolutions: float = 1.0):
+def ur10_circle(plant: MultibodyPlant, config: UR10Config, revolutions: float = 1.0) -> SplineTrajectory:
     """The circle of §3.4/§4.6 for `plant`'s UR10: config.circle_radius [m] at
     config.circle_speed [m/s], `revolutions` turns, horizontal, centred circle_radius in +x
     of the flange's position at UR10_Q_REF, from the IK solution nearest UR10_Q_REF. (A

@@ -28,6 +28,7 @@ from copy import copy as shallow_copy
 from copy import deepcopy
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import Iterable
 
 import numpy as np
 import torch
@@ -36,6 +37,7 @@ from robogp.diagrams.benches.collision_figures import plot_detection_ratio, plot
 from robogp.diagrams.benches.harness import BenchOptions, BenchReport, bench_config, quick_config
 from robogp.diagrams.collision_box import BoxScenarioConfig, box_headline, box_runs
 from robogp.diagrams.collision_scenario import (
+    Push,
     circle_then_rest,
     joint1_pushes,
     push_joint_torques,
@@ -55,6 +57,7 @@ from robogp.models.collision import (
     MomentumObserver,
     MonitorSignals,
     StepPredictor,
+    Thresholds,
     collision_flags,
     detection_summary,
     fixed_thresholds,
@@ -66,6 +69,7 @@ from robogp.models.drives import UR10_DRIVE
 from robogp.models.dynamics import RigidBodyRegressor
 from robogp.models.gp import NotPositiveDefiniteError
 from robogp.models.robots import ur10_urdf_text
+from robogp.models.trajectories import QuinticWaypoints
 from robogp.systems.collision_monitor import CollisionMonitor
 
 SIGNALS = ("time", "q", "qd", "qdd", "tau", "motor_current", "commanded_current",
@@ -134,7 +138,7 @@ def make_data(cfg: CollisionBenchConfig) -> dict:
     config = scenario_config(cfg.seed)
     noise = cfg.current_noise_std
 
-    def reach(points, seed):
+    def reach(points: int, seed: int) -> QuinticWaypoints:
         return reaching_with_rests(points, seed, rest_range=cfg.rest_range,
                                    max_joint_speed=cfg.max_joint_speed)
 
@@ -182,7 +186,8 @@ def save_datasets(data: dict, folder: Path) -> None:
         write_dataset(folder / f"scenario_{key}.npz", scene)
 
 
-def select_sigma_v(cfg, regressor, signals: MonitorSignals, current, phi) -> tuple[float, dict]:
+def select_sigma_v(cfg: CollisionBenchConfig, regressor: RigidBodyRegressor, signals: MonitorSignals,
+                   current: np.ndarray, phi: np.ndarray) -> tuple[float, dict]:
     """σ_v of the lowest validation MSE (summed over joints) of FC: trained on the first
     80 % of the samples, validated on the last 20 %. A candidate whose posterior cannot
     be formed (its kernel matrix not positive definite) scores inf."""
@@ -211,14 +216,14 @@ def _observer_residuals(data_parts: list[Dataset], gain: float) -> np.ndarray:
     return np.concatenate([observer.run(d.q, d.qd, d.motor_current) for d in data_parts])
 
 
-def at_rest(scene: Dataset, windows) -> list[bool]:
+def at_rest(scene: Dataset, windows: Iterable[tuple[float, float]]) -> list[bool]:
     """Whether the reference is still (q̇_d = q̇ + ė_q = 0 on every joint) through each window."""
     reference_speed = np.abs(scene.qd + scene.velocity_error).max(axis=1)
     return [bool(reference_speed[(scene.time >= start) & (scene.time <= end)].max() < 1e-6)
             for start, end in windows]
 
 
-def _windows(pushes) -> list[tuple[float, float]]:
+def _windows(pushes: Iterable[Push]) -> list[tuple[float, float]]:
     return [(p.start, p.end) for p in pushes]
 
 
@@ -342,7 +347,8 @@ def evaluate(cfg: CollisionBenchConfig, data: dict, out: Path, clock: dict) -> B
                        figures=[str(path) for path in figures])
 
 
-def conditioned(model: CurrentEstimator, signals: MonitorSignals, current, rows) -> CurrentEstimator:
+def conditioned(model: CurrentEstimator, signals: MonitorSignals, current: np.ndarray,
+                rows: np.ndarray) -> CurrentEstimator:
     """A copy of the fitted `model` with its trained hyperparameters, its posterior on the
     samples `rows` of `signals` and `current` (N, n) [A] (for timing at the size of §4.6)."""
     copy = shallow_copy(model)                     # the same regressor (Drake objects)
@@ -354,7 +360,8 @@ def conditioned(model: CurrentEstimator, signals: MonitorSignals, current, rows)
     return copy
 
 
-def monitor_speed(model, fixed, variance_rule, scene: Dataset, count: int, observer=None) -> dict:
+def monitor_speed(model: CurrentEstimator, fixed: Thresholds, variance_rule: Thresholds | None, scene: Dataset,
+                  count: int, observer: tuple[MomentumObserver, Thresholds] | None = None) -> dict:
     """Median µs of one monitor step (fixed and, unless `variance_rule` is None, variance
     thresholds; with `observer` = (MomentumObserver, σ_MO), also the held monitor's step
     with fixed thresholds) on scenario samples: the thread's CPU time (the machine is
@@ -396,16 +403,16 @@ def headline(metrics: dict) -> dict:
     detection = metrics["detection"]
     total = sum(len(d["pushes"]) for d in detection.values())
 
-    def count(name, field):
+    def count(name: str, field: str) -> int:
         if field == "detected":
             return int(sum(sum(d[name]["detected"]) for d in detection.values()))
         return int(sum(d[name][field] for d in detection.values()))
 
-    def pooled(name, field):
+    def pooled(name: str, field: str) -> list[float]:
         """`field`'s per-push values of model `name` over both scenarios, finite ones only."""
         return [x for d in detection.values() for x in d[name][field] if np.isfinite(x)]
 
-    def median_delay_ms(name):
+    def median_delay_ms(name: str) -> float:
         delays = pooled(name, "delay_s")
         return 1e3 * float(np.median(delays)) if delays else float("nan")
 

@@ -8,6 +8,8 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
+from typing import Iterable
+
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
@@ -34,8 +36,9 @@ def plot_rmse_bars(rmse: dict[str, dict[str, list[float]]], path: Path) -> Path:
     return path
 
 
-def plot_monitoring(time, current, estimates: dict[str, np.ndarray], signals: dict[str, np.ndarray],
-                    thresholds: dict[str, np.ndarray], windows, path: Path, joint: int = 0) -> Path:
+def plot_monitoring(time: np.ndarray, current: np.ndarray, estimates: dict[str, np.ndarray],
+                    signals: dict[str, np.ndarray], thresholds: dict[str, np.ndarray],
+                    windows: Iterable[tuple[float, float]], path: Path, joint: int = 0) -> Path:
     """Fig. 4.3 for one joint: the current with each estimate (top), then each model's
     monitoring signal with ±σ_CD; windows (start, end) [s] of the pushes as grey bars.
     thresholds[name] is (T,) or a scalar [A]."""
@@ -64,7 +67,8 @@ def plot_monitoring(time, current, estimates: dict[str, np.ndarray], signals: di
     return path
 
 
-def plot_detection_ratio(time, ratios: dict[str, np.ndarray], windows, path: Path) -> Path:
+def plot_detection_ratio(time: np.ndarray, ratios: dict[str, np.ndarray], windows: Iterable[tuple[float, float]],
+                         path: Path) -> Path:
     """max_j |s_j| / σ_CD,j of each monitor against time (a collision above 1), pushes grey."""
     figure, axes = plt.subplots(len(ratios), 1, figsize=(7.5, 1.7 * len(ratios)), sharex=True,
                                 squeeze=False)

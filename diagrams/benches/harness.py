@@ -16,11 +16,14 @@ import time
 from dataclasses import asdict, dataclass, field, is_dataclass
 from importlib import metadata
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from pydrake.common.yaml import yaml_dump, yaml_load_typed
 
 from robogp.diagrams.benches.montecarlo import json_default
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
 
 # name -> "module:function"; imported lazily so that `robogp --help` stays fast.
 BENCHES: dict[str, str] = {
@@ -132,7 +135,7 @@ def load_config(path: Path, schema: type[Config]) -> Config:
         raise ValueError(f"config {path}: not a valid {schema.__name__}: {error}") from error
 
 
-def config_yaml(config) -> str:
+def config_yaml(config: DataclassInstance) -> str:
     """`config` (a dataclass) as YAML that `load_config` reads back to an equal config
     (None fields written as null)."""
     return yaml_dump(asdict(config))

@@ -26,6 +26,7 @@ Speed on one thread: GIP posterior mean for 6 joints, one NLML with its gradient
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import Callable, Iterable
 
 import numpy as np
 import torch
@@ -102,11 +103,11 @@ class InverseDynamicsBenchConfig:
 QUICK = quick_config("inverse-dynamics", InverseDynamicsBenchConfig)
 
 
-def _xyz(data: Dataset, rows=slice(None)):
+def _xyz(data: Dataset, rows: slice | np.ndarray = slice(None)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return data.q[rows], data.qd[rows], data.qdd[rows]
 
 
-def _scara_estimators(cfg: InverseDynamicsBenchConfig, seed: int, names=None) -> dict:
+def _scara_estimators(cfg: InverseDynamicsBenchConfig, seed: int, names: Iterable[str] | None = None) -> dict:
     regressor = RigidBodyRegressor(scara_urdf_text(SCARA_NOMINAL))
     gp = dict(max_iter=cfg.gp_max_iter, train_samples=cfg.gp_train_samples, seed=seed)
     makers = {
@@ -121,7 +122,7 @@ def _scara_estimators(cfg: InverseDynamicsBenchConfig, seed: int, names=None) ->
     return {name: makers[name]() for name in (names or makers)}
 
 
-def _scara_data(cfg: InverseDynamicsBenchConfig, samples: int, seed: int, kinematics_seed) -> Dataset:
+def _scara_data(cfg: InverseDynamicsBenchConfig, samples: int, seed: int, kinematics_seed: int | None) -> Dataset:
     """`samples` SCARA samples every cfg.scara_log_period, torque noise cfg.torque_noise_std."""
     config = ScaraConfig(kinematics_seed=kinematics_seed, log_period=cfg.scara_log_period)
     return generate_dataset("scara", samples * cfg.scara_log_period, seed, config=config,
@@ -286,7 +287,7 @@ def speed(cfg: InverseDynamicsBenchConfig, rounds: int = 20, repeats: int = 10) 
             "predict_floor_us": 1e6 * 2 * model._mean.multiply_adds / gemm_flops}
 
 
-def _seconds(fn) -> float:
+def _seconds(fn: Callable[[], object]) -> float:
     start = time.perf_counter()
     fn()
     return time.perf_counter() - start

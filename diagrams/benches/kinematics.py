@@ -25,7 +25,7 @@ import torch
 from robogp.diagrams.benches.harness import BenchOptions, BenchReport, bench_config, quick_config
 from robogp.diagrams.benches.montecarlo import Run, run_monte_carlo
 from robogp.diagrams.kinematics_camera import UR10_WORKSPACE_CENTER, RenderedUR10, pose_errors
-from robogp.models.kinematics import GPForwardKinematics, identify_structure, score_all_triplets
+from robogp.models.kinematics import GPForwardKinematics, KinematicStructure, identify_structure, score_all_triplets
 from robogp.models.kinematics.control import ControllerConfig, nearest_samples, solve_from_starts
 from robogp.models.kinematics.poses import rotation_to_ypr, wrap_angle
 from robogp.models.kinematics.waypoints import train_test_joint_signals
@@ -73,7 +73,8 @@ class KinematicsBenchConfig:
 QUICK = quick_config("kinematics", KinematicsBenchConfig)
 
 
-def sinusoid_signals(num_joints: int, samples: int, seed: int, amplitude=(0.05, 0.3)) -> np.ndarray:
+def sinusoid_signals(num_joints: int, samples: int, seed: int,
+                     amplitude: tuple[float, float] = (0.05, 0.3)) -> np.ndarray:
     """Each joint a sum of 10 sinusoids, amplitudes U[amplitude] [rad or m], frequencies U[0.05, 0.5] Hz, over 10 s."""
     rng = np.random.default_rng(seed)
     t = np.linspace(0.0, 10.0, samples)[:, None, None]
@@ -82,7 +83,8 @@ def sinusoid_signals(num_joints: int, samples: int, seed: int, amplitude=(0.05, 
     return (a * np.sin(2 * np.pi * f * t + phase)).sum(axis=1)
 
 
-def add_camera_noise(poses: np.ndarray, position_std: float, rotation_std: float, rng) -> np.ndarray:
+def add_camera_noise(poses: np.ndarray, position_std: float, rotation_std: float,
+                     rng: np.random.Generator) -> np.ndarray:
     """The ideal camera's noise model (IdealMarkerCamera) on poses (T, M, 4, 4) [m]."""
     from scipy.spatial.transform import Rotation
 
@@ -150,12 +152,12 @@ def camera_check(config: KinematicsBenchConfig) -> dict:
     return out
 
 
-def ur10_experiments(config: KinematicsBenchConfig, out, resume: bool = False, workers: int = 1) -> dict:
+def ur10_experiments(config: KinematicsBenchConfig, out: Path, resume: bool = False, workers: int = 1) -> dict:
     """§2.6.2–2.6.4 on D_tr / D_test through the same way-points, measured by `config.camera`."""
     q, q_test = ur10_train_signals(config)
     camera = UR10Camera(config)
 
-    def measured(split, joints):
+    def measured(split: str, joints: np.ndarray) -> np.ndarray:
         """The split's marker poses: rendered in stored chunks, or through the ideal camera."""
         return render_set(config, split, out, resume, workers) if camera.rendered else camera.measure(joints)
 
@@ -201,7 +203,7 @@ def render_chunk(config: dict, start: int, stop: int, path: str, split: str = "t
     return {"frames": stop - start, "render_s": frames.render_s, "detect_s": frames.detect_s}
 
 
-def render_set(config: KinematicsBenchConfig, split: str, out, resume: bool, workers: int) -> np.ndarray:
+def render_set(config: KinematicsBenchConfig, split: str, out: Path, resume: bool, workers: int) -> np.ndarray:
     """D_tr's (split "train") or D_test's marker poses through the rendered camera, in
     chunks of RENDER_CHUNK frames run (and stored, for --resume) as Monte Carlo runs; a
     chunk whose record is stored without its frames (they are not committed) is rendered
@@ -223,7 +225,7 @@ def render_set(config: KinematicsBenchConfig, split: str, out, resume: bool, wor
     return np.concatenate([np.load(run.args["path"]) for run in runs])
 
 
-def residual_summary(s) -> dict:
+def residual_summary(s: KinematicStructure) -> dict:
     """f_r (2.18) [m] of the tested triplets, connected (class 1) and not (class 2); on the
     UR10 marker m sits on link m and joint k joins links k and k + 1."""
     classes = {"class1": [], "class2": []}
@@ -233,7 +235,8 @@ def residual_summary(s) -> dict:
     return classes
 
 
-def fk_and_control(config, structure, q, poses, q_test, test_poses, camera: UR10Camera) -> dict:
+def fk_and_control(config: KinematicsBenchConfig, structure: KinematicStructure, q: np.ndarray, poses: np.ndarray,
+                   q_test: np.ndarray, test_poses: np.ndarray, camera: UR10Camera) -> dict:
     """FK GP on fk_train random samples of D_tr tested on D_test (Table 2.1), then the
     controller to `targets` random poses from all of D_tr, and again with the reached
     poses added (Table 2.2). As in the thesis, where D_test and the targets are camera
@@ -282,7 +285,8 @@ def pose_differences(X_hat: np.ndarray, X: np.ndarray) -> np.ndarray:
                            wrap_angle(rotation_to_ypr(X_hat[:, :3, :3]) - rotation_to_ypr(X[:, :3, :3]))], 1)
 
 
-def control_errors(fk, q_targets, q_start, camera: UR10Camera, last: int, samples, starts: int) -> dict:
+def control_errors(fk: GPForwardKinematics, q_targets: np.ndarray, q_start: np.ndarray, camera: UR10Camera, last: int,
+                   samples: tuple[np.ndarray, np.ndarray], starts: int) -> dict:
     """(2.24) to the pose of marker `last` at each target q, from q_start and from the q of
     the `starts` recorded samples (q (N, 6), poses (N, 4, 4)) nearest the target; errors of
     the pose the camera measures there (the true pose where the camera misses the tag) and
@@ -331,7 +335,7 @@ def confusion(rows: list[dict], config: KinematicsBenchConfig) -> dict:
     return out
 
 
-def plot_figures(matrices: dict, curve: list, out) -> list[str]:
+def plot_figures(matrices: dict, curve: list, out: Path) -> list[str]:
     import matplotlib
 
     matplotlib.use("Agg")

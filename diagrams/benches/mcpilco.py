@@ -30,6 +30,8 @@ from robogp.diagrams.mcpilco_cartpole import CartPoleTrialConfig, cartpole_learn
 from robogp.models.arrays import torch_threads
 from robogp.models.mcpilco import (
     MCPilcoConfig,
+    MCPilcoResult,
+    RBFPolicy,
     SpeedIntegrationModel,
     checkpoint_path,
     initial_particles,
@@ -103,7 +105,7 @@ def seed_run(seed: int, config: dict, checkpoints: str, resume: bool, keep_parti
     return out
 
 
-def model_study(result, learner: MCPilcoConfig, keep_particles: bool) -> dict:
+def model_study(result: MCPilcoResult, learner: MCPilcoConfig, keep_particles: bool) -> dict:
     """RBF+MPK vs RBF alone from the exploration trial, under the final policy (Fig. 5.5)."""
     exploration, final = result.trials[0], result.trials[-1]
     study = {}
@@ -120,7 +122,8 @@ def model_study(result, learner: MCPilcoConfig, keep_particles: bool) -> dict:
     return study
 
 
-def _predicted_particles(model, policy, learner: MCPilcoConfig, real: np.ndarray) -> dict:
+def _predicted_particles(model: SpeedIntegrationModel, policy: RBFPolicy, learner: MCPilcoConfig,
+                         real: np.ndarray) -> dict:
     """Particles of the model under `policy` and their angle RMSE [rad] against `real`."""
     generator = torch.Generator().manual_seed(learner.seed)
     with torch.no_grad():

@@ -10,6 +10,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+from numpy.typing import ArrayLike  # noqa: E402
 
 # Tables 5.2–5.3 of the thesis at 3, 6, 9, 12 s of experience, drawn for comparison.
 THESIS_EXPERIENCE = (3.0, 6.0, 9.0, 12.0)
@@ -76,7 +79,7 @@ def plot_model_study(study: dict, period: float, path: Path) -> Path:
     return _save(figure, path)
 
 
-def _particles(axis, particles, real, period: float, colour: str) -> None:
+def _particles(axis: Axes, particles: ArrayLike, real: ArrayLike, period: float, colour: str) -> None:
     values = np.asarray(particles)
     t = period * np.arange(values.shape[0])
     axis.plot(t, values, color=colour, alpha=0.15, linewidth=0.8)
@@ -84,7 +87,7 @@ def _particles(axis, particles, real, period: float, colour: str) -> None:
     axis.grid(alpha=0.3)
 
 
-def _save(figure, path: Path) -> Path:
+def _save(figure: Figure, path: Path) -> Path:
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)

@@ -83,7 +83,8 @@ def attempt(fn: RunFunction, args: dict[str, Any]) -> dict[str, Any]:
             return {"failed": True, "args": args, "error": repr(error), "traceback": traceback.format_exc()}
 
 
-def _on_process_pool(pending: list[Run], fn: RunFunction, record, workers: int) -> None:
+def _on_process_pool(pending: list[Run], fn: RunFunction, record: Callable[[Run, dict[str, Any]], None],
+                     workers: int) -> None:
     pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
     try:
         futures = {pool.submit(attempt, fn, run.args): run for run in pending}
@@ -95,7 +96,8 @@ def _on_process_pool(pending: list[Run], fn: RunFunction, record, workers: int) 
     pool.shutdown()
 
 
-def _on_ray(pending: list[Run], fn: RunFunction, record, address: str, workers: int) -> None:
+def _on_ray(pending: list[Run], fn: RunFunction, record: Callable[[Run, dict[str, Any]], None], address: str,
+            workers: int) -> None:
     try:
         import ray
     except ImportError as error:

@@ -17,12 +17,20 @@ units, PILCO's cart-pole choice.
 import math
 import time
 from dataclasses import asdict, dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
+from numpy.typing import ArrayLike
 
 from robogp.diagrams.mcpilco_cartpole import CartPoleTrialConfig, cartpole_metrics, system_for
 from robogp.models.mcpilco import MCPilcoConfig, Trial
+
+if TYPE_CHECKING:
+    from tensordict import TensorDict
+    from tensordict.nn import TensorDictModule
+    from torchrl.modules.models import GPWorldModel, RBFController
+    from torchrl.objectives import ExponentialQuadraticCost
 
 DTYPE = torch.float64
 
@@ -55,10 +63,10 @@ class PilcoPolicy:
     state_dim = 4
     input_dim = 1
 
-    def __init__(self, controller, force_limit: float):
+    def __init__(self, controller: "RBFController", force_limit: float):
         self.controller, self.force_limit = controller, float(force_limit)
 
-    def action(self, state) -> np.ndarray:
+    def action(self, state: ArrayLike) -> np.ndarray:
         """The force (1,) [N] at one measured state (4,)."""
         mean = torch.as_tensor(np.asarray(state, dtype=np.float64), dtype=DTYPE)[None]
         with torch.no_grad():
@@ -66,7 +74,7 @@ class PilcoPolicy:
         return action[0, :1].numpy()
 
 
-def transitions(trials: list[Trial]):
+def transitions(trials: list[Trial]) -> "TensorDict":
     """The measured transitions of every trial as TorchRL's dataset: observation (n, 4),
     action (n, 1) [N] and next observation (n, 4)."""
     from tensordict import TensorDict
@@ -79,11 +87,12 @@ def transitions(trials: list[Trial]):
                       batch_size=[observation.shape[0]])
 
 
-def imagined_cost(world, policy, cost, learner: MCPilcoConfig):
+def imagined_cost(world: "GPWorldModel", policy: "TensorDictModule", cost: "ExponentialQuadraticCost",
+                  learner: MCPilcoConfig) -> torch.Tensor:
     """Σ_t E[c(x_t)] over the horizon from the belief N(μ0, diag(σ0²)), by moment matching."""
     from tensordict import TensorDict
 
-    def belief(mean, var):
+    def belief(mean: torch.Tensor, var: torch.Tensor) -> "TensorDict":
         return TensorDict({("observation", "mean"): mean, ("observation", "var"): var}, batch_size=[1])
 
     state = belief(torch.tensor([learner.initial_mean], dtype=DTYPE),

@@ -62,8 +62,8 @@ def _digits(value: float) -> str:
     return f"{value:.{max(0, 2 - magnitude)}f}"
 
 
-def row(label: str, value, unit: str = "", *, thesis: str = "", at_most: float | None = None,
-        at_least: float | None = None, headline: bool = False) -> Row:
+def row(label: str, value: float | int | bool | None, unit: str = "", *, thesis: str = "",
+        at_most: float | None = None, at_least: float | None = None, headline: bool = False) -> Row:
     """A row with an optional goal `value ≤ at_most` or `value ≥ at_least`, judged here."""
     if at_most is None and at_least is None:
         return Row(label, fmt(value, unit), thesis, headline=headline)
@@ -237,7 +237,7 @@ def robots(h: dict) -> list[Row]:
 
 
 def _robot_rows(h: dict, stem: str) -> list[Row]:
-    def key(name):
+    def key(name: str) -> object:
         return h.get(f"{stem}_{name}")
     pd, gip_pd = key("tracking_rmse_pd"), key("tracking_rmse_gip_pd")
     return [Row(f"{stem}: structure correct", fmt(key("structure_correct")), goal="yes",

@@ -10,11 +10,13 @@ collect the 2000-sample SCARA dataset of §3.4 (200 sinusoids a joint, 10 ms sam
 
 import time
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
 from robogp.diagrams.benches.harness import BenchOptions, BenchReport, bench_config
 from robogp.diagrams.datasets import generate_dataset
+from robogp.diagrams.robot_diagram import RobotDiagramConfig
 from robogp.diagrams.robots import make_robot_diagram, robot_config
 from robogp.diagrams.simulation import simulate
 
@@ -65,7 +67,7 @@ def run(options: BenchOptions) -> BenchReport:
     return BenchReport(headline=headline, metrics=metrics, config=cfg)
 
 
-def _time_simulation(robot: str, config, seconds: float, repeats: int) -> dict:
+def _time_simulation(robot: str, config: RobotDiagramConfig, seconds: float, repeats: int) -> dict:
     """Median wall time of `simulate` alone (the diagram is built outside the clock)."""
     walls, build = [], []
     for _ in range(repeats):
@@ -82,5 +84,5 @@ def _time_simulation(robot: str, config, seconds: float, repeats: int) -> dict:
             "max_abs_position_error_rad": float(np.abs(data.position_error).max())}
 
 
-def _median(values) -> float:
+def _median(values: Sequence[float]) -> float:
     return float(np.median(values))

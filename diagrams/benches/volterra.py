@@ -11,6 +11,7 @@ Metric: Fit% on the noiseless test output.
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Callable, Sequence
 
 import numpy as np
 import torch
@@ -55,7 +56,8 @@ class VolterraBenchConfig:
 QUICK = quick_config("volterra", VolterraBenchConfig)
 
 
-def setup_data(setup: int, seed: int, cfg: VolterraBenchConfig):
+def setup_data(setup: int, seed: int,
+               cfg: VolterraBenchConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Experiment 1's data of one run: u_train, noisy y_train, u_test and noiseless z_test (T,)."""
     rng = np.random.default_rng([1, setup, cfg.seed, seed])
     u_train = rng.normal(0.0, SETUP_TRAIN_STD[setup], cfg.samples)
@@ -76,7 +78,7 @@ def true_terms_fit(setup: int, seed: int, cfg: VolterraBenchConfig) -> float:
     """Fit% of least squares on the 14 monomials of (6.36) and a constant: an estimator told
     which terms the system has, the reference that no kernel's Fit should be far above."""
     u_train, y_train, u_test, z_test = setup_data(setup, seed, cfg)
-    def design(u):
+    def design(u: np.ndarray) -> np.ndarray:
         return np.column_stack([np.ones(len(u)), spinelli_monomials(u)])
     coefficients = np.linalg.lstsq(design(u_train), y_train, rcond=None)[0]
     return fit_percent(z_test, design(u_test) @ coefficients)
@@ -97,7 +99,8 @@ def wiener_run(order: int, snr_db: float, seed: int, config: dict) -> dict:
                          fine_iter=cfg.wiener_fine_iter))
 
 
-def _fit_all(kernels, u_train, y_train, u_test, z_test, memory, order, seed, training: dict) -> dict:
+def _fit_all(kernels: Sequence[str], u_train: np.ndarray, y_train: np.ndarray, u_test: np.ndarray, z_test: np.ndarray,
+             memory: int, order: int, seed: int, training: dict) -> dict:
     fits, seconds = {}, {}
     for kernel in kernels:
         start = time.perf_counter()
@@ -155,7 +158,7 @@ def cholesky_path_overhead(cfg: VolterraBenchConfig, repeats: int = 5) -> dict:
     return {"cholesky_path_s": ours_s, "bare_torch_s": bare_s, "ratio": ours_s / bare_s}
 
 
-def _best_time(fn, repeats: int) -> float:
+def _best_time(fn: Callable[[], object], repeats: int) -> float:
     times = []
     for _ in range(repeats):
         start = time.perf_counter()

@@ -8,6 +8,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
 
 
 def plot_setups(metrics: dict, path: Path) -> Path:
@@ -35,7 +36,7 @@ def plot_wiener(metrics: dict, path: Path) -> Path:
     return path
 
 
-def _box(axis, fits: dict, title: str) -> None:
+def _box(axis: Axes, fits: dict, title: str) -> None:
     if fits:
         axis.boxplot(list(fits.values()), tick_labels=list(fits.keys()))
     axis.set_title(title, fontsize=9)
