@@ -115,10 +115,32 @@ def test_the_check_covers_every_module():
 def test_the_check_finds_an_unannotated_function():
     module = ModuleType("robogp_example")
     module.__file__ = __file__
-    exec(compile("def f(x, y: int):\n    return x\n"
-                 "class C:\n    def __init__(self, a):\n        pass\n"
-                 "    @property\n    def p(self) -> int:\n        return 1\n"
-                 "    @staticmethod\n    def s(b: int) -> int:\n        return b\n"
-                 "    def _private(self, z):\n        return z\n", __file__, "exec"), module.__dict__)
+    source = """
+import dataclasses
+def f(x, y: int):
+    return x
+class C:
+    def __init__(self, a):
+        pass
+    @property
+    def p(self) -> int:
+        return 1
+    @p.setter
+    def p(self, value):
+        pass
+    @staticmethod
+    def s(b: int) -> int:
+        return b
+    @classmethod
+    def c(cls, d: int):
+        return d
+    def _private(self, z):
+        return z
+@dataclasses.dataclass
+class D:
+    e: int
+"""
+    exec(compile(source, __file__, "exec"), module.__dict__)
     assert module_offenders(module) == ["robogp_example.f(x)", "robogp_example.f(return)",
-                                        "robogp_example.C.__init__(a)"]
+                                        "robogp_example.C.__init__(a)", "robogp_example.C.p(value)",
+                                        "robogp_example.C.c(return)"]
