@@ -273,7 +273,7 @@ def speed(cfg: InverseDynamicsBenchConfig, rounds: int = 20, repeats: int = 10) 
         single = ExactGP(gp.kernels_[0], noise_std=0.1).fit(features, torch.as_tensor(tau[:, 0]),
                                                              optimizer=None)
 
-        def nlml_gradient():
+        def nlml_gradient() -> None:
             for parameter in single.hyper_.parameters():
                 parameter.grad = None
             single.negative_log_marginal_likelihood().backward()

@@ -134,7 +134,7 @@ def planned_runs(cfg: VolterraBenchConfig, runs: int | None) -> list[Run]:
     return merged
 
 
-def _run(**args) -> dict:
+def _run(**args: float | dict) -> dict:
     return wiener_run(**args) if "order" in args else setup_run(**args)
 
 
@@ -148,10 +148,10 @@ def cholesky_path_overhead(cfg: VolterraBenchConfig, repeats: int = 5) -> dict:
         gram = model.gp.hyper_.gram(model.gp.X_)
     rhs = model.gp._residual
 
-    def ours():
+    def ours() -> None:
         cholesky_solve(robust_cholesky(gram)[0], rhs)
 
-    def bare():
+    def bare() -> None:
         torch.cholesky_solve(rhs[..., None], torch.linalg.cholesky(gram))
 
     ours_s, bare_s = _best_time(ours, repeats), _best_time(bare, repeats)
