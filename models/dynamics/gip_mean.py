@@ -100,7 +100,8 @@ def _kernel_width(width: int, degree: int) -> int:
     return width if degree == 2 and width <= 2 else -(-width // 4) * 4
 
 
-def _form_weights(factors: list[list[MPK]], columns: list[list[int]], widest: int, width: int):
+def _form_weights(factors: list[list[MPK]], columns: list[list[int]], widest: int,
+                  width: int) -> tuple[np.ndarray, np.ndarray]:
     """The forms' weights (P, S, 1 + widest), zero past each form's columns, and the
     indices (S, 1 + widest) into [1, x, 0] (x of `width`) that give each form's
     z = [1, x_c] padded with zeros."""
@@ -115,8 +116,9 @@ def _form_weights(factors: list[list[MPK]], columns: list[list[int]], widest: in
 
 
 @numba.njit(fastmath=True, boundscheck=False, cache=True)
-def query_mean(x, padded, weights, gather, coefficients, alpha, columns, starts, widths, degrees,
-               linear_columns, linear_weights, block):
+def query_mean(x: np.ndarray, padded: np.ndarray, weights: np.ndarray, gather: np.ndarray, coefficients: np.ndarray,
+               alpha: np.ndarray, columns: np.ndarray, starts: np.ndarray, widths: np.ndarray, degrees: np.ndarray,
+               linear_columns: np.ndarray, linear_weights: np.ndarray, block: int) -> np.ndarray:
     """`GIPMean` at x (D,): the forms' coefficients weights ⊙ [1, x, 0][gather] (into the
     buffers padded (D + 2,), coefficients (P, S, 1 + W)), `posterior_mean`, plus the
     linear term linear_weights (P, F) · x[linear_columns]."""
@@ -133,7 +135,8 @@ def query_mean(x, padded, weights, gather, coefficients, alpha, columns, starts,
 
 
 @numba.njit(fastmath=True, boundscheck=False, cache=True)
-def posterior_mean(alpha, columns, starts, widths, degrees, coefficients, block):
+def posterior_mean(alpha: np.ndarray, columns: np.ndarray, starts: np.ndarray, widths: np.ndarray, degrees: np.ndarray,
+                   coefficients: np.ndarray, block: int) -> np.ndarray:
     """Σ_n α_pn Π_s (b_ps + Σ_j u_psj X[c_s + j, n]) for every output p (P,).
 
     alpha (P, N); columns X (C, N); factor f on rows starts[f] .. + widths[f], with
@@ -176,14 +179,15 @@ def posterior_mean(alpha, columns, starts, widths, degrees, coefficients, block)
 
 
 @numba.njit(fastmath=True, boundscheck=False, cache=True, inline="always")
-def _group_forms(group, s):
+def _group_forms(group: np.ndarray, s: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Form s of the GROUP outputs in group (≤ GROUP, S, 1 + W), the last repeated past its end."""
     count = group.shape[0]
     return group[0, s], group[min(1, count - 1), s], group[min(2, count - 1), s]
 
 
 @numba.njit(fastmath=True, boundscheck=False, cache=True)
-def _multiply_quadratic(product, columns, row, width, first, last, group, s):
+def _multiply_quadratic(product: np.ndarray, columns: np.ndarray, row: int, width: int, first: int, last: int,
+                        group: np.ndarray, s: int) -> None:
     """product[g, n] *= (a_0 + a · x_n) (b_0 + b · x_n) for each output g of the group, its
     forms a = s and b = s + 1, x_n the one or two rows of columns from `row`, at
     n = first .. last."""
@@ -210,7 +214,8 @@ def _multiply_quadratic(product, columns, row, width, first, last, group, s):
 
 
 @numba.njit(fastmath=True, boundscheck=False, cache=True)
-def _affine(form, columns, row, width, first, last, group, s):
+def _affine(form: np.ndarray, columns: np.ndarray, row: int, width: int, first: int, last: int, group: np.ndarray,
+            s: int) -> None:
     """form[g, n] = c_0 + Σ_j c_{1+j} x_jn for form s of each output g of the group, over the
     `width` (a multiple of 4) rows of columns from `row`, at n = first .. last: four rows
     a pass."""
