@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from numpy.typing import ArrayLike
 
 from robogp.models.dynamics.regressor import PARAMETERS_PER_BODY, RigidBodyRegressor
 
@@ -29,7 +30,7 @@ class ChainInverseDynamics:
     parameter layout of `regressor` (a serial chain of 1-dof revolute or prismatic joints,
     one moving body a joint)."""
 
-    def __init__(self, regressor: RigidBodyRegressor, parameters):
+    def __init__(self, regressor: RigidBodyRegressor, parameters: ArrayLike):
         parameters = np.atleast_2d(np.asarray(parameters, dtype=np.float64))
         if parameters.shape[1] != regressor.num_parameters or not np.isfinite(parameters).all():
             raise ValueError(f"parameters: expected finite rows of {regressor.num_parameters} "
@@ -43,7 +44,7 @@ class ChainInverseDynamics:
         self._rotations = np.zeros((n + 2, 3, 3))
         self._torque = np.zeros((parameters.shape[0], n))
 
-    def __call__(self, q, qd, qdd) -> np.ndarray:
+    def __call__(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """τ of every parameter row at one sample q, q̇, q̈ (n,) [rad or m, per s, per s²]:
         (K, n), a buffer that the next call overwrites."""
         chain_torques(*self._chain, self._theta, q, qd, qdd, self._rotations, self._work, self._torque)
@@ -88,26 +89,26 @@ def chain_of(regressor: RigidBodyRegressor) -> tuple[np.ndarray, ...]:
 
 
 @numba.njit(cache=True, inline="always")
-def _cross(a0, a1, a2, b0, b1, b2):
+def _cross(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> tuple[float, float, float]:
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
 @numba.njit(cache=True, inline="always")
-def _times(R, v0, v1, v2):
+def _times(R: np.ndarray, v0: float, v1: float, v2: float) -> tuple[float, float, float]:
     """R v for R (3, 3)."""
     return (R[0, 0] * v0 + R[0, 1] * v1 + R[0, 2] * v2, R[1, 0] * v0 + R[1, 1] * v1 + R[1, 2] * v2,
             R[2, 0] * v0 + R[2, 1] * v1 + R[2, 2] * v2)
 
 
 @numba.njit(cache=True, inline="always")
-def _transposed_times(R, v0, v1, v2):
+def _transposed_times(R: np.ndarray, v0: float, v1: float, v2: float) -> tuple[float, float, float]:
     """Rᵀ v for R (3, 3)."""
     return (R[0, 0] * v0 + R[1, 0] * v1 + R[2, 0] * v2, R[0, 1] * v0 + R[1, 1] * v1 + R[2, 1] * v2,
             R[0, 2] * v0 + R[1, 2] * v1 + R[2, 2] * v2)
 
 
 @numba.njit(cache=True, inline="always")
-def _product(A, B, out):
+def _product(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
     """out = A B for (3, 3) matrices."""
     for r in range(3):
         for c in range(3):
@@ -115,8 +116,9 @@ def _product(A, B, out):
 
 
 @numba.njit(cache=True)
-def chain_torques(parents, kinds, axes, R_PF, p_PF, R_MB, p_MB, gravity, theta, q, qd, qdd,
-                  rotations, work, torque):
+def chain_torques(parents: np.ndarray, kinds: np.ndarray, axes: np.ndarray, R_PF: np.ndarray, p_PF: np.ndarray,
+                  R_MB: np.ndarray, p_MB: np.ndarray, gravity: np.ndarray, theta: np.ndarray, q: np.ndarray,
+                  qd: np.ndarray, qdd: np.ndarray, rotations: np.ndarray, work: np.ndarray, torque: np.ndarray) -> None:
     """torque[k] = Φ^d(q, q̇, q̈) θ_k (module docstring); theta (K, n, 10) per body
     [m, m c (3), I_Bo (xx, yy, zz, xy, xz, yz)] about Bo in B. rotations (n + 2, 3, 3): R_PB
     of each body, then R_FM and R_FB; work (9, n, 3): p_PB, s_ω, s_v, ω, v, α, a and the
@@ -207,7 +209,8 @@ def chain_torques(parents, kinds, axes, R_PF, p_PF, R_MB, p_MB, gravity, theta, 
 
 
 @numba.njit(cache=True, inline="always")
-def _body_wrench(theta, omega, velocity, alpha, accel, moment, force):
+def _body_wrench(theta: np.ndarray, omega: np.ndarray, velocity: np.ndarray, alpha: np.ndarray, accel: np.ndarray,
+                 moment: np.ndarray, force: np.ndarray) -> None:
     """[n; f] = I a + v ×* I v for I of theta [m, h = m c, I_Bo] (10,), v = [ω; v], a = [α; a]."""
     m, h0, h1, h2 = theta[0], theta[1], theta[2], theta[3]
     ixx, iyy, izz, ixy, ixz, iyz = theta[4], theta[5], theta[6], theta[7], theta[8], theta[9]
