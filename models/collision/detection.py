@@ -9,8 +9,10 @@ with κ_j the largest |s_j| / √(var_j + σ_n,j²) on those data. Currents in A
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Iterable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 THRESHOLD_MODES = ("fixed", "variance")
 
@@ -24,7 +26,7 @@ class Thresholds:
     values: np.ndarray
     noise_var: np.ndarray | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.mode not in THRESHOLD_MODES:
             raise ValueError(f"Thresholds.mode: expected one of {THRESHOLD_MODES}, got {self.mode!r}")
         values = np.asarray(self.values, dtype=np.float64).reshape(-1)
@@ -42,7 +44,7 @@ class Thresholds:
     def num_joints(self) -> int:
         return self.values.size
 
-    def at(self, variance=None) -> np.ndarray:
+    def at(self, variance: ArrayLike | None = None) -> np.ndarray:
         """σ_CD [A] at a sample (n,), or at N samples (N, n) given their variances."""
         if self.mode == "fixed":
             return self.values if variance is None else np.broadcast_to(self.values, np.shape(variance))
@@ -51,13 +53,14 @@ class Thresholds:
         return self.values * np.sqrt(np.asarray(variance, dtype=np.float64) + self.noise_var)
 
 
-def fixed_thresholds(current, estimate) -> Thresholds:
+def fixed_thresholds(current: ArrayLike, estimate: ArrayLike) -> Thresholds:
     """σ_CD,j = max_t |i_j − î_j| over collision-free samples (N, n) [A] (§4.6.2)."""
     error = _errors(current, estimate)
     return Thresholds("fixed", np.abs(error).max(axis=0))
 
 
-def variance_thresholds(current, estimate, variance, noise_std) -> Thresholds:
+def variance_thresholds(current: ArrayLike, estimate: ArrayLike, variance: ArrayLike,
+                        noise_std: ArrayLike) -> Thresholds:
     """κ_j = max_t |i_j − î_j| / √(var_j + σ_n,j²) over collision-free samples (N, n)."""
     error = _errors(current, estimate)
     noise_var = np.asarray(noise_std, dtype=np.float64) ** 2
@@ -65,19 +68,19 @@ def variance_thresholds(current, estimate, variance, noise_std) -> Thresholds:
     return Thresholds("variance", (np.abs(error) / scale).max(axis=0), noise_var)
 
 
-def collision_flags(signal, threshold) -> np.ndarray:
+def collision_flags(signal: ArrayLike, threshold: ArrayLike) -> np.ndarray:
     """Per joint |s_j| ≥ σ_CD,j: (N, n) bool; a sample is a collision where any is True."""
     return np.abs(np.asarray(signal, dtype=np.float64)) >= threshold
 
 
-def split_rmse(current, estimate, qd, sigma_v: float) -> dict[str, np.ndarray]:
+def split_rmse(current: ArrayLike, estimate: ArrayLike, qd: ArrayLike, sigma_v: float) -> dict[str, np.ndarray]:
     """RMSE per joint [A] over its quasi-static (|q̇_j| < σ_v) and dynamic samples (§4.6.1)."""
     error = _errors(current, estimate)
     still = np.abs(np.asarray(qd, dtype=np.float64)) < sigma_v
     if still.shape != error.shape:
         raise ValueError(f"qd: expected shape {error.shape} like the currents, got {still.shape}")
 
-    def rmse(mask):
+    def rmse(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         counts = mask.sum(axis=0)
         return np.sqrt(np.where(mask, error ** 2, 0.0).sum(axis=0) / np.maximum(counts, 1)), counts
 
@@ -86,7 +89,8 @@ def split_rmse(current, estimate, qd, sigma_v: float) -> dict[str, np.ndarray]:
             "dynamic_samples": n_dynamic, "all": np.sqrt((error ** 2).mean(axis=0))}
 
 
-def detection_summary(time, collision, windows, settle: float) -> dict:
+def detection_summary(time: ArrayLike, collision: ArrayLike, windows: Iterable[tuple[float, float]],
+                      settle: float) -> dict:
     """Detections, delays and false positives of a collision flag (N,) at `time` (N,) [s].
 
     windows: (start, end) [s] of each push. A push is detected when the flag rises inside
@@ -118,7 +122,7 @@ def detection_summary(time, collision, windows, settle: float) -> dict:
             "false_positive_times": time[rises].tolist(), "collision_free_s": float(free.sum() * period)}
 
 
-def _errors(current, estimate) -> np.ndarray:
+def _errors(current: ArrayLike, estimate: ArrayLike) -> np.ndarray:
     current, estimate = np.asarray(current, dtype=np.float64), np.asarray(estimate, dtype=np.float64)
     if current.shape != estimate.shape or current.ndim != 2:
         raise ValueError(f"expected measured and estimated currents of the same shape (N, n), "

@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from numpy.typing import ArrayLike
 
 from robogp.models.arrays import even_subset, stratified_subset
 from robogp.models.collision.signals import (
@@ -115,7 +116,7 @@ class CurrentEstimator:
         return self.np_blocks * self.num_joints
 
     # ---------------------------------------------------------------- learning
-    def fit(self, signals: MonitorSignals, current, phi: np.ndarray | None = None) -> "CurrentEstimator":
+    def fit(self, signals: MonitorSignals, current: ArrayLike, phi: np.ndarray | None = None) -> CurrentEstimator:
         """Learns i = f(signals) from N collision-free samples; current (N, n) [A]."""
         current = np.asarray(current, dtype=np.float64)
         if current.shape != (signals.num_samples, self.num_joints) or not np.isfinite(current).all():
@@ -139,7 +140,7 @@ class CurrentEstimator:
         return even_subset(x.shape[0], self.train_samples)
 
     def predict(self, signals: MonitorSignals, phi: np.ndarray | None = None,
-                return_var: bool = True):
+                return_var: bool = True) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """Posterior mean (N, n) [A] and, with return_var, the latent variance (N, n) [A²]."""
         self._check_fitted()
         results = [gp.predict(x, return_var=return_var) for gp, x in zip(self.gps_, self.designs(signals, phi))]
@@ -159,7 +160,7 @@ class CurrentEstimator:
         return {"noise_std": self.noise_std, "max_iter": self.max_iter,
                 "train_samples": self.train_samples, "seed": self.seed}
 
-    def save(self, directory) -> Path:
+    def save(self, directory: str | Path) -> Path:
         """Writes the fitted model to `directory` (created): ``estimator.json`` (type,
         options, current offset and scale [A]) and ``gp<j>.pt`` per joint (`ExactGP.save`)."""
         self._check_fitted()
@@ -190,7 +191,7 @@ class SPCurrentEstimator(CurrentEstimator):
     name = "SP"
     np_blocks = 3
 
-    def _np_kernel(self, j, np_design):
+    def _np_kernel(self, j: int, np_design: torch.Tensor) -> Kernel:
         return RBF(np_design.shape[1], lengthscales=spread(np_design), variance=0.1,
                    active=list(range(np_design.shape[1])))
 
@@ -201,20 +202,20 @@ class FCCurrentEstimator(CurrentEstimator):
     name = "FC"
     np_blocks = 6
 
-    def __init__(self, regressor: RigidBodyRegressor, *, sigma_v: float = 1e-2, **options):
+    def __init__(self, regressor: RigidBodyRegressor, *, sigma_v: float = 1e-2, **options: float | None):
         super().__init__(regressor, **options)
         self.sigma_v = check_sigma_v(sigma_v)
 
-    def _options(self):
+    def _options(self) -> dict:
         return {**super()._options(), "sigma_v": self.sigma_v}
 
     @property
-    def sign_deadband(self):
+    def sign_deadband(self) -> float:
         """σ_v: kinetic friction F_k sign(q̇_j) only where the joint slides (4.5); where the
         gate is open the friction is the RBF's to learn, not a Coulomb term of random sign."""
         return self.sigma_v
 
-    def _training_rows(self, j, x):
+    def _training_rows(self, j: int, x: torch.Tensor) -> np.ndarray:
         """Half of `train_samples` among joint j's quasi-static samples, half among the
         others: the gated RBF learns from the quasi-static ones alone, of which an even
         subset holds about a quarter (on the collision bench's 1000 samples, FC's
@@ -223,7 +224,7 @@ class FCCurrentEstimator(CurrentEstimator):
         still = QuasiStaticGate(self.num_joints + j, self.sigma_v)(x).numpy() > 0
         return stratified_subset(still, self.train_samples)
 
-    def _np_kernel(self, j, np_design):
+    def _np_kernel(self, j: int, np_design: torch.Tensor) -> Kernel:
         gate = QuasiStaticGate(self.num_joints + j, self.sigma_v)
         on = gate(np_design) > 0
         rows = np_design[on] if int(on.sum()) > 1 else np_design
@@ -252,7 +253,7 @@ class FCGCurrentEstimator(FCCurrentEstimator):
 
     name = "FCG"
 
-    def linear_features(self, signals, phi):
+    def linear_features(self, signals: MonitorSignals, phi: np.ndarray) -> list[np.ndarray]:
         """[(1 − a_j) [Φ^d_j, q̈_j, sign q̇_j, q̇_j], a_j [e_q,j, ė_q,j, i_c,j]]: (N, P + 6)
         a joint."""
         gate = quasi_static(signals.qd, self.sigma_v)[:, :, None]               # (N, n, 1)
@@ -266,7 +267,7 @@ ESTIMATORS = {"PP": PPCurrentEstimator, "SP": SPCurrentEstimator, "FC": FCCurren
 SAVE_FORMAT = 1
 
 
-def load_current_estimator(directory, regressor: RigidBodyRegressor) -> CurrentEstimator:
+def load_current_estimator(directory: str | Path, regressor: RigidBodyRegressor) -> CurrentEstimator:
     """The current model that `save` wrote to `directory`, on the `regressor` it was fitted
     with (its description is not saved). The kernels hold the friction gate, a Python
     function, so each is rebuilt from the saved training inputs before its

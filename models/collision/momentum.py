@@ -15,8 +15,10 @@ central difference of M along q̇. The residual is reported as a current, r / K_
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import ModelInstanceIndex
 
 from robogp.models.drives import DriveParameters
 
@@ -48,15 +50,15 @@ class MomentumObserver:
         self.num_joints = drive.num_joints
         self._state = None
 
-    def _mass(self, q) -> np.ndarray:
+    def _mass(self, q: np.ndarray) -> np.ndarray:
         self._plant.SetPositions(self._context, q)
         return self._plant.CalcMassMatrix(self._context) + np.diag(self.drive.reflected_inertia)
 
-    def momentum(self, q, qd) -> np.ndarray:
+    def momentum(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """p = M_eq(q) q̇ [N·m·s]."""
         return self._mass(q) @ qd
 
-    def _drift(self, q, qd) -> np.ndarray:
+    def _drift(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Cᵀ q̇ − g − B_eq q̇ [N·m]."""
         step = DIRECTION_STEP
         m_dot_qd = (self._mass(q + step * qd) - self._mass(q - step * qd)) @ qd / (2 * step)
@@ -65,14 +67,14 @@ class MomentumObserver:
         gravity = self._plant.CalcGravityGeneralizedForces(self._context)    # = −g
         return m_dot_qd - coriolis + gravity - self.drive.joint_damping * qd
 
-    def initial_state(self, q, qd) -> np.ndarray:
+    def initial_state(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
         """The state [p(0), ∫, r, ṗ_model] (4n,) at the sample (q, q̇): p(0) = p(q, q̇), a
         zero integral and residual, and no model rate yet (NaN)."""
         q, qd = self._check(q, "q"), self._check(qd, "qd")
         n = self.num_joints
         return np.concatenate([self.momentum(q, qd), np.zeros(2 * n), np.full(n, np.nan)])
 
-    def advance(self, state, q, qd, current) -> np.ndarray:
+    def advance(self, state: ArrayLike, q: ArrayLike, qd: ArrayLike, current: ArrayLike) -> np.ndarray:
         """The state (4n,) after the sample (q, q̇, i): the integral runs to this sample with
         the previous sample's terms (what acted since), then r = K_O (p − p(0) − ∫), and
         the model rate ṗ = K_eq i + Cᵀ q̇ − g − B_eq q̇ is kept for the next sample."""
@@ -84,36 +86,36 @@ class MomentumObserver:
         rate = self.drive.current_to_torque * current + self._drift(q, qd)
         return np.concatenate([p0, integral, residual, rate])
 
-    def residual_current(self, state) -> np.ndarray:
+    def residual_current(self, state: ArrayLike) -> np.ndarray:
         """r / K_eq (n,) [A] of a state (4n,)."""
         n = self.num_joints
         return np.asarray(state)[2 * n:3 * n] / self.drive.current_to_torque
 
-    def reset(self, q, qd) -> None:
+    def reset(self, q: ArrayLike, qd: ArrayLike) -> None:
         """Starts at the sample (q, q̇) (`initial_state`)."""
         self._state = self.initial_state(q, qd)
 
-    def step(self, q, qd, current) -> np.ndarray:
+    def step(self, q: ArrayLike, qd: ArrayLike, current: ArrayLike) -> np.ndarray:
         """r / K_eq [A] at the sample (q, q̇, i) (`advance`)."""
         if self._state is None:
             raise ValueError("MomentumObserver: call reset(q, qd) before step")
         self._state = self.advance(self._state, q, qd, current)
         return self.residual_current(self._state)
 
-    def run(self, q, qd, current) -> np.ndarray:
+    def run(self, q: ArrayLike, qd: ArrayLike, current: ArrayLike) -> np.ndarray:
         """The residual current (N, n) [A] over a recorded run (N, n), reset at its start."""
         q, qd, current = (np.asarray(a, dtype=np.float64) for a in (q, qd, current))
         self.reset(q[0], qd[0])
         return np.stack([self.step(*row) for row in zip(q, qd, current)])
 
-    def _check(self, value, name: str) -> np.ndarray:
+    def _check(self, value: ArrayLike, name: str) -> np.ndarray:
         array = np.asarray(value, dtype=np.float64)
         if array.shape != (self.num_joints,) or not np.isfinite(array).all():
             raise ValueError(f"{name}: expected {self.num_joints} finite values, got {value!r}")
         return array
 
 
-def weld_base(plant: MultibodyPlant, instance) -> None:
+def weld_base(plant: MultibodyPlant, instance: ModelInstanceIndex) -> None:
     """Welds the first body of model `instance` to the world, unless a joint of the model
     (a file's own base weld) already has the world as its parent."""
     world = plant.world_body().index()

@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from robogp.models.collision.detection import Thresholds
 from robogp.models.collision.momentum import MomentumObserver
@@ -51,7 +52,7 @@ class CurrentMonitor:
         self.predictor, self.thresholds = predictor, thresholds
         self.num_joints = predictor.num_joints
 
-    def __call__(self, sample: MonitorSignals | np.ndarray, current) -> MonitorOutput:
+    def __call__(self, sample: MonitorSignals | np.ndarray, current: ArrayLike) -> MonitorOutput:
         """The monitor at one sample — MonitorSignals of one sample, or its vector
         [q, q̇, q̈, e_q, ė_q, i_c] (6n,) — and its measured current (n,) [A]."""
         n = self.num_joints
@@ -105,7 +106,8 @@ class HeldMonitor:
         self.monitor, self.observer, self.observer_thresholds = monitor, observer, observer_thresholds
         self.num_joints = monitor.num_joints
 
-    def __call__(self, state, sample: MonitorSignals | np.ndarray, current) -> tuple[HeldOutput, np.ndarray]:
+    def __call__(self, state: np.ndarray | None, sample: MonitorSignals | np.ndarray,
+                 current: ArrayLike) -> tuple[HeldOutput, np.ndarray]:
         """The held flag at one sample (as `CurrentMonitor`), given the observer's state."""
         out = self.monitor(sample, current)
         n = self.num_joints

@@ -16,19 +16,29 @@ same state: one inverse dynamics and one gravity evaluation a sample, whatever K
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+from numpy.typing import ArrayLike
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import (
+    BodyIndex,
     FixedOffsetFrame,
+    Joint,
+    ModelInstanceIndex,
     MultibodyForces,
     PrismaticJoint,
     RevoluteJoint,
+    RigidBody,
     SpatialInertia,
     UnitInertia,
 )
 
 from robogp.models.dynamics import RigidBodyRegressor
 from robogp.models.dynamics.regressor import PARAMETERS_PER_BODY
+
+if TYPE_CHECKING:
+    from pydrake.systems.framework import Context  # a plant's context; no system is built here
 
 
 class ParametricTorque:
@@ -39,7 +49,7 @@ class ParametricTorque:
     absolute value).
     """
 
-    def __init__(self, regressor: RigidBodyRegressor, parameters, min_mass: float = 1e-3):
+    def __init__(self, regressor: RigidBodyRegressor, parameters: ArrayLike, min_mass: float = 1e-3):
         parameters = np.atleast_2d(np.asarray(parameters, dtype=np.float64))
         if parameters.shape[1] != regressor.num_parameters or not np.isfinite(parameters).all():
             raise ValueError(f"parameters: expected finite rows of {regressor.num_parameters} "
@@ -63,7 +73,7 @@ class ParametricTorque:
         self._qdd = np.zeros(self._plant.num_velocities())
         self._num_positions = self._plant.num_positions()
 
-    def __call__(self, q, qd, qdd) -> np.ndarray:
+    def __call__(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray:
         """τ of every parameter row at one sample q, q̇, q̈ (n,): (K, n)."""
         index = self._index
         self._state[index] = q
@@ -91,7 +101,8 @@ def _inertia(theta: np.ndarray) -> SpatialInertia:
     return SpatialInertia(mass, theta[1:4] / mass, UnitInertia(*(theta[4:] / mass)), True)
 
 
-def _copies(regressor: RigidBodyRegressor, count: int):
+def _copies(regressor: RigidBodyRegressor,
+            count: int) -> tuple[MultibodyPlant, list[list[RigidBody]], np.ndarray]:
     """(plant, bodies, index): a finalized plant with `count` copies of the regressor's
     moving bodies and their joints (parents welded to the world become the world, at
     their fixed pose), `bodies[k]` copy k's bodies in the regressor's order, and
@@ -119,7 +130,9 @@ def _copies(regressor: RigidBodyRegressor, count: int):
     return plant, bodies, index
 
 
-def _copy_joint(plant, source, source_context, joint, new, moving, instance):
+def _copy_joint(plant: MultibodyPlant, source: MultibodyPlant, source_context: Context, joint: Joint,
+                new: dict[BodyIndex, RigidBody], moving: set[BodyIndex],
+                instance: ModelInstanceIndex) -> RevoluteJoint | PrismaticJoint:
     """`joint` of `source` on the copied bodies `new` (source body index → copy body)."""
     parent = joint.parent_body()
     X_PF = joint.frame_on_parent().GetFixedPoseInBodyFrame()

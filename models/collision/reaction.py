@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
@@ -34,7 +35,7 @@ class Reflex:
     damping: np.ndarray
     stiffness: np.ndarray | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.kind not in REFLEXES:
             raise ValueError(f"Reflex.kind: expected one of {REFLEXES}, got {self.kind!r}")
         damping = _gains(self.damping, "damping")
@@ -52,7 +53,7 @@ class Reflex:
     def num_joints(self) -> int:
         return self.damping.size
 
-    def torque(self, gravity: np.ndarray, q, qd, q_hold) -> np.ndarray:
+    def torque(self, gravity: np.ndarray, q: ArrayLike, qd: ArrayLike, q_hold: ArrayLike) -> np.ndarray:
         """τ (n,) [N·m] from g(q), q, q̇ and q_hold (n,) each."""
         tau = np.asarray(gravity) - self.damping * np.asarray(qd)
         if self.kind == "hold":
@@ -60,7 +61,7 @@ class Reflex:
         return tau
 
 
-def compliant_hold(kp, kd, stiffness_scale: float = 0.05, damping_scale: float = 0.5) -> Reflex:
+def compliant_hold(kp: ArrayLike, kd: ArrayLike, stiffness_scale: float = 0.05, damping_scale: float = 0.5) -> Reflex:
     """Stop and hold with the task's PD gains kp, kd (n,) lowered: K = stiffness_scale
     kp, D = damping_scale kd (scales in (0, 1])."""
     for name, value in (("stiffness_scale", stiffness_scale), ("damping_scale", damping_scale)):
@@ -82,7 +83,7 @@ class GravityCompensation:
         self._plant, self._context = plant, plant.CreateDefaultContext()
         self.num_joints = plant.num_positions()
 
-    def __call__(self, q) -> np.ndarray:
+    def __call__(self, q: ArrayLike) -> np.ndarray:
         q = np.asarray(q, dtype=np.float64)
         if q.shape != (self.num_joints,) or not np.isfinite(q).all():
             raise ValueError(f"q: expected {self.num_joints} finite joint positions, got {q!r}")
@@ -90,7 +91,7 @@ class GravityCompensation:
         return -self._plant.CalcGravityGeneralizedForces(self._context)
 
 
-def _gains(value, name: str) -> np.ndarray:
+def _gains(value: ArrayLike | None, name: str) -> np.ndarray:
     gains = np.asarray(value, dtype=np.float64).reshape(-1) if value is not None else np.zeros(0)
     if gains.size == 0 or not (np.isfinite(gains).all() and (gains >= 0).all()):
         raise ValueError(f"Reflex.{name}: expected finite gains ≥ 0, one a joint, got {value!r}")

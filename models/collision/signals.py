@@ -16,6 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+from numpy.typing import ArrayLike
+
+from robogp.models.datasets import Dataset
 
 VELOCITY_RESOLUTION = 1e-4      # rad/s
 SIGNAL_NAMES = ("q", "qd", "qdd", "position_error", "velocity_error", "commanded_current")
@@ -32,7 +35,7 @@ class MonitorSignals:
     velocity_error: np.ndarray
     commanded_current: np.ndarray
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         shape = np.shape(self.q)
         if len(shape) != 2 or shape[0] == 0:
             raise ValueError(f"MonitorSignals.q: expected shape (N, n) with N ≥ 1, got {shape}")
@@ -47,7 +50,7 @@ class MonitorSignals:
             object.__setattr__(self, name, value)
 
     @classmethod
-    def from_dataset(cls, dataset) -> "MonitorSignals":
+    def from_dataset(cls, dataset: Dataset) -> MonitorSignals:
         """The signals of a `robogp.models.datasets.Dataset` (or anything with those fields)."""
         return cls(*(getattr(dataset, name) for name in SIGNAL_NAMES))
 
@@ -68,7 +71,7 @@ class MonitorSignals:
     def num_joints(self) -> int:
         return self.q.shape[1]
 
-    def rows(self, index) -> "MonitorSignals":
+    def rows(self, index: slice | ArrayLike) -> MonitorSignals:
         """The samples `index` selects (a slice, a boolean mask or indices)."""
         return MonitorSignals(*(np.atleast_2d(getattr(self, name)[index]) for name in SIGNAL_NAMES))
 
@@ -86,7 +89,7 @@ def concatenate(parts: list[MonitorSignals]) -> MonitorSignals:
     return MonitorSignals(*(np.concatenate([getattr(p, name) for p in parts]) for name in SIGNAL_NAMES))
 
 
-def drive_friction_features(qd_j, qdd_j, deadband: float = VELOCITY_RESOLUTION) -> np.ndarray:
+def drive_friction_features(qd_j: ArrayLike, qdd_j: ArrayLike, deadband: float = VELOCITY_RESOLUTION) -> np.ndarray:
     """[q̈_j, sign(q̇_j), q̇_j] (N, 3) for one joint's q̇_j, q̈_j (N,) [rad/s, rad/s²];
     the sign is 0 where |q̇_j| < deadband [rad/s]."""
     qd_j = np.asarray(qd_j, dtype=np.float64)
@@ -94,7 +97,7 @@ def drive_friction_features(qd_j, qdd_j, deadband: float = VELOCITY_RESOLUTION) 
     return np.stack([np.asarray(qdd_j, dtype=np.float64), sign, qd_j], axis=1)
 
 
-def quasi_static(qd, sigma_v: float) -> np.ndarray:
+def quasi_static(qd: ArrayLike, sigma_v: float) -> np.ndarray:
     """The gate a (same shape as qd): True where |q̇| < σ_v [rad/s]."""
     check_sigma_v(sigma_v)
     return np.abs(np.asarray(qd, dtype=np.float64)) < sigma_v

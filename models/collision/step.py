@@ -35,15 +35,16 @@ import numpy as np
 import torch
 
 from robogp.models.collision.estimators import FRICTION_FEATURES, GATED_CONTROL, CurrentEstimator, FCGCurrentEstimator
-from robogp.models.collision.signals import SIGNAL_NAMES, MonitorSignals
+from robogp.models.collision.signals import SIGNAL_NAMES, MonitorSignals, QuasiStaticGate
 from robogp.models.dynamics.newton_euler import ChainInverseDynamics
-from robogp.models.kernels import RBF, Linear, Sum, VerticalRescaling
+from robogp.models.gp import ExactGP
+from robogp.models.kernels import RBF, Kernel, Linear, Sum, VerticalRescaling
 
 
 class _JointPosterior:
     """What one joint's GP needs at a sample, split into its parametric and RBF parts."""
 
-    def __init__(self, gp, with_variance: bool):
+    def __init__(self, gp: ExactGP, with_variance: bool):
         kernel = gp.kernels_[0]
         parts = list(kernel.kernels) if isinstance(kernel, Sum) else [kernel]
         linear = parts[0]
@@ -67,7 +68,7 @@ class _JointPosterior:
             if with_variance:
                 self._prepare_variance(gp, phi, variances, rows)
 
-    def _prepare_variance(self, gp, phi, variances, rows) -> None:
+    def _prepare_variance(self, gp: ExactGP, phi: torch.Tensor, variances: torch.Tensor, rows: np.ndarray) -> None:
         if self.gate is None and rows.size:
             raise ValueError("the one-sample variance is offered for PP and FC, not SP "
                              "(its RBF sees every sample: O(N²) a sample)")
@@ -94,7 +95,8 @@ class _JointPosterior:
         return on, self.rbf_variance * np.exp(-0.5 * np.maximum(squared, 0.0))
 
 
-def _np_part(extra, X):
+def _np_part(extra: Kernel | None,
+             X: torch.Tensor) -> tuple[QuasiStaticGate | None, np.ndarray, RBF | None]:
     """(gate, rows R_j, RBF) of the non-parametric term; (None, [], None) for PP."""
     if extra is None:
         return None, np.zeros(0, dtype=np.int64), None
@@ -150,8 +152,9 @@ class _RBFStack:
 
 
 @numba.njit(cache=True, fastmath=True)
-def rbf_exponents(exponents, starts, scaled, x, centre, inverse_squares, inputs, members, norms, bounds,
-                  gate_columns, gate_limits):
+def rbf_exponents(exponents: np.ndarray, starts: np.ndarray, scaled: np.ndarray, x: np.ndarray, centre: np.ndarray,
+                  inverse_squares: np.ndarray, inputs: np.ndarray, members: np.ndarray, norms: np.ndarray,
+                  bounds: np.ndarray, gate_columns: np.ndarray, gate_limits: np.ndarray) -> int:
     """−½ max(‖u‖²_k + norms_r − 2 (X_U − c)_r · (ℓ_k⁻² u), 0), u = x − c and ‖u‖²_k =
     ℓ_k⁻² · u², for the rows r = bounds[k] … bounds[k + 1] of each stacked joint k whose gate
     is open (|x[gate_columns[k]]| < gate_limits[k], or no gate: column −1), packed: joint k's
@@ -182,7 +185,8 @@ def rbf_exponents(exponents, starts, scaled, x, centre, inverse_squares, inputs,
 
 
 @numba.njit(cache=True, fastmath=True)
-def rbf_add(mean, kernels, starts, weights, bounds, joints):
+def rbf_add(mean: np.ndarray, kernels: np.ndarray, starts: np.ndarray, weights: np.ndarray, bounds: np.ndarray,
+            joints: np.ndarray) -> None:
     """mean[joints[k]] += Σ_r weights_r kernels_r over the rows of each joint k whose
     kernels `rbf_exponents` packed (at starts[k] … starts[k + 1])."""
     for k in range(joints.shape[0]):
@@ -260,7 +264,8 @@ class StepPredictor:
 
 
 @numba.njit(cache=True)
-def parametric_mean(mean, x, friction, deadband, torque, gated, sigma_v, control, control_blocks):
+def parametric_mean(mean: np.ndarray, x: np.ndarray, friction: np.ndarray, deadband: float, torque: np.ndarray,
+                    gated: bool, sigma_v: float, control: np.ndarray, control_blocks: np.ndarray) -> None:
     """mean (n,) = the linear kernel's part of the standardised mean at x (6n,): each joint's
     [q̈_j, sign q̇_j (0 below deadband), q̇_j] · friction_j plus torque[j, j] (φ_jᵀ ŵ_j);
     gated (FCG), a joint still (|q̇_j| < sigma_v) has Σ_c control[j, c] x[control_blocks[c] n + j]
