@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from numpy.typing import ArrayLike
+from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
 from robogp.models.collision import CurrentMonitor, HeldMonitor
 
@@ -79,7 +80,7 @@ class CollisionMonitor(LeafSystem):
         self._observer = self.DeclareDiscreteState(np.full(4 * n, np.nan))    # NaN: not started
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 
-    def _measurement(self, context):
+    def _measurement(self, context: Context) -> tuple[np.ndarray, np.ndarray] | None:
         """(x = [q, q̇, q̈, e_q, ė_q, i_c] (6n,), current (n,)) of this update, or None when
         the measurement is invalid."""
         ports = [*self._signals, self._current]
@@ -94,8 +95,8 @@ class CollisionMonitor(LeafSystem):
                 return None
         return np.concatenate(values[:-1]), values[-1]
 
-    def _update(self, context, discrete_state):
-        def write(name, value):
+    def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
+        def write(name: str, value: ArrayLike) -> None:
             discrete_state.get_mutable_vector(self._states[name]).SetFromVector(np.atleast_1d(value))
 
         measurement = self._measurement(context)

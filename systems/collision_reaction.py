@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
 
 from robogp.models.collision.reaction import GravityCompensation, Reflex
 
@@ -63,7 +63,7 @@ class CollisionReaction(LeafSystem):
         self.DeclareStateOutputPort("reacting", self._mode)
         self.DeclareStateOutputPort("hold_position", self._hold)
 
-    def _calc_torque(self, context, output: BasicVector):
+    def _calc_torque(self, context: Context, output: BasicVector) -> None:
         if context.get_discrete_state(self._mode).GetAtIndex(0) == TASK:
             output.SetFromVector(self._task.Eval(context))
             return
@@ -71,7 +71,7 @@ class CollisionReaction(LeafSystem):
         hold = context.get_discrete_state(self._hold).get_value()
         output.SetFromVector(self._reflex.torque(self._gravity(q), q, qd, hold))   # the math is in the model
 
-    def _update(self, context, discrete_state):
+    def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         collision = self._collision.Eval(context)[0]
         collision = not collision < 0.5                                # NaN reads as a collision
         resume = self._resume.HasValue(context) and self._resume.Eval(context)[0] >= 0.5
