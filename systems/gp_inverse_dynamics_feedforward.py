@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
 from robogp.models.dynamics import InverseDynamicsEstimator
 
@@ -49,7 +49,7 @@ class GPInverseDynamicsFeedforward(LeafSystem):
         self.DeclareStateOutputPort("torque", self._torque_state)
         self.DeclareStateOutputPort("valid", self._valid_state)
 
-    def _update(self, context, discrete_state):
+    def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         x = self._desired_state.Eval(context)
         a = self._desired_acceleration.Eval(context)
         if not (np.isfinite(x).all() and np.isfinite(a).all()):
