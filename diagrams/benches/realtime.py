@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+from pydrake.systems.framework import Context, LeafSystem
 
 from robogp.diagrams.benches.harness import BenchOptions, BenchReport, bench_config, quick_config
 from robogp.diagrams.collision_scenario import reaching_with_rests, scenario_config, simulate_with_pushes
@@ -41,6 +42,7 @@ from robogp.models.collision import (
     StepPredictor,
     fixed_thresholds,
 )
+from robogp.models.collision.monitor import HeldOutput, MonitorOutput
 from robogp.models.collision.reaction import GravityCompensation, compliant_hold
 from robogp.models.drives import UR10_DRIVE
 from robogp.models.dynamics import GIPInverseDynamics, RigidBodyRegressor
@@ -110,7 +112,7 @@ def make_models(cfg: RealtimeBenchConfig) -> dict:
             "reflex": compliant_hold(UR10_SPEC.kp, UR10_SPEC.kd), "gravity": GravityCompensation(urdf)}
 
 
-def step_times(step: Callable[[int], object], count: int, clock=time.perf_counter_ns,
+def step_times(step: Callable[[int], object], count: int, clock: Callable[[], int] = time.perf_counter_ns,
                prepare: Callable[[int], object] | None = None) -> np.ndarray:
     """The duration [ns] by `clock` of each of `count` calls step(k), k = 0 … count − 1, gc
     off (`time.thread_time_ns`: the thread's CPU time, without the other jobs' turns);
@@ -163,21 +165,21 @@ def controller_steps(models: dict) -> dict[str, Callable[[int], object]]:
     reflex, gravity, held = models["reflex"], models["gravity"], models["held_monitor"]
     state = [None]                                           # the held monitor's, step to step
 
-    def feedforward(k):
+    def feedforward(k: int) -> np.ndarray:
         return gip.predict_torque(desired[k % count], qdd[k % count])
 
-    def monitor_step(k):
+    def monitor_step(k: int) -> MonitorOutput:
         return monitor(x_monitor[k % count], current[k % count])
 
-    def held_step(k):
+    def held_step(k: int) -> HeldOutput:
         out, state[0] = held(state[0], x_monitor[k % count], current[k % count])
         return out
 
-    def reaction(k):
+    def reaction(k: int) -> np.ndarray:
         t = k % count
         return reflex.torque(gravity(data.q[t]), data.q[t], data.qd[t], desired[t, :n])
 
-    def controller(k):
+    def controller(k: int) -> np.ndarray:
         t = k % count
         tau = gip.predict_torque(desired[t], qdd[t]) + (gains * errors[t]).reshape(2, n).sum(axis=0)
         out, state[0] = held(state[0], x_monitor[t], current[t])
@@ -211,13 +213,15 @@ def block_steps(models: dict) -> dict[str, tuple[Callable[[int], object], Callab
             context.SetDiscreteState(0, [REFLEX])                # reacting: the reflex's torque
             context.SetDiscreteState(1, data.q[0])
 
-        def prepare(k, block=block, context=context, values=inputs[name], carry=name == "monitor_block"):
+        def prepare(k: int, block: LeafSystem = block, context: Context = context,
+                    values: Callable[[int], dict] = inputs[name], carry: bool = name == "monitor_block") -> None:
             if carry and k > 0:
                 context.SetDiscreteState(block.EvalUniquePeriodicDiscreteUpdate(context))
             for port, value in values(k % count).items():
                 block.GetInputPort(port).FixValue(context, np.asarray(value, dtype=np.float64))
 
-        def step(k, block=block, context=context, output=name == "reaction_block"):
+        def step(k: int, block: LeafSystem = block, context: Context = context,
+                 output: bool = name == "reaction_block") -> object:
             update = block.EvalUniquePeriodicDiscreteUpdate(context)
             return block.get_output_port(0).Eval(context) if output else update
 
