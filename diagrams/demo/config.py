@@ -14,13 +14,15 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 import scipy.linalg
+from numpy.typing import ArrayLike
 from pydrake.systems.primitives import LinearSystem
 
 from robogp.diagrams.kinematics_loop import KinematicsLoopConfig
-from robogp.diagrams.robot_diagram import RobotDiagramConfig
+from robogp.diagrams.robot_diagram import RobotDiagramConfig, RobotSpec
 from robogp.diagrams.robots import robot_config
 from robogp.models.collision.detection import THRESHOLD_MODES
 from robogp.models.collision.reaction import REFLEXES
+from robogp.models.trajectories import JointTrajectory
 
 # At 640 × 480 px the true triplets' orientation residuals f_r (2.19) stay below about
 # 0.06 rad, while the wrist's wrong one (marker 4 → 6 by joint 6) comes to 0.09–0.1 rad:
@@ -127,7 +129,7 @@ class RobotDemoConfig:
     view_elevation: float = 0.3
     seed: int = 0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.kinematics is None:
             self.kinematics = replace(QUICK_KINEMATICS if self.quick else FULL_KINEMATICS, seed=self.seed)
         for name, (quick, full) in SIZES.items():
@@ -168,7 +170,7 @@ def _check_config(config: RobotDemoConfig) -> None:
             raise ValueError(f"RobotDemoConfig.{name}: expected {expected}, got {value!r}")
 
 
-def joint_control_config(spec, config: RobotDemoConfig) -> RobotDiagramConfig:
+def joint_control_config(spec: RobotSpec, config: RobotDemoConfig) -> RobotDiagramConfig:
     """The robot of `spec` under PD (its gains, ki = 0) with drives and friction, 1 ms step."""
     return robot_config(spec, friction=True, ki=[0.0] * len(spec.actuated_joints),
                         time_step=config.kinematics.time_step, seed=config.seed)
@@ -208,14 +210,14 @@ class FilteredTrajectory:
     def duration(self) -> float:
         return self.period * (len(self.q) - 1)
 
-    def evaluate(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def evaluate(self, times: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         grid = self.period * np.arange(len(self.q))
         times = np.atleast_1d(np.asarray(times, dtype=np.float64))
         return tuple(np.stack([np.interp(times, grid, column) for column in values.T], axis=1)
                      for values in (self.q, self.qd, self.qdd))
 
 
-def filtered_trajectory(trajectory, config: RobotDemoConfig) -> FilteredTrajectory:
+def filtered_trajectory(trajectory: JointTrajectory, config: RobotDemoConfig) -> FilteredTrajectory:
     """`trajectory` (q [rad] from `evaluate`) through `reference_filter_system`, started at
     rest at its first position, so that the monitor learns under the demo's references."""
     period = config.kinematics.time_step

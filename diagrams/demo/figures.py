@@ -9,9 +9,13 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from robogp.diagrams.collision_scenario import Push  # noqa: E402
 
 
-def plot_monitoring(logs: dict, push, observer_thresholds, path: Path, margin: float = 2.0) -> Path:
+def plot_monitoring(logs: dict, push: Push, observer_thresholds: np.ndarray, path: Path,
+                    margin: float = 2.0) -> Path:
     """Within `margin` [s] of the push window (shaded): FC's |s_j| / σ_CD,j, the momentum
     observer's |r_j / K_eq,j| / σ_MO,j (`observer_thresholds` (n,) [A]) of each joint (the
     thresholds are the lines at 1), FC's flag alone and the held collision flag."""
@@ -39,7 +43,7 @@ def plot_monitoring(logs: dict, push, observer_thresholds, path: Path, margin: f
     return _save(fig, path)
 
 
-def plot_reaction(logs: dict, push, resume_s: float, path: Path, margin: float = 1.0) -> Path:
+def plot_reaction(logs: dict, push: Push, resume_s: float, path: Path, margin: float = 1.0) -> Path:
     """Within `margin` [s] of the push window (shaded) and the resume command: each
     joint's q − q_hold [mrad or mm] (q_hold: where the reflex began) and the reaction's
     state (1: reflex, 0: task), the resume command marked."""
@@ -100,7 +104,7 @@ def plot_fk_errors(reach: list[dict], path: Path) -> Path:
     return _save(fig, path)
 
 
-def _save(fig, path: Path) -> Path:
+def _save(fig: Figure, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

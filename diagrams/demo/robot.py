@@ -39,6 +39,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 from pydrake.common import RandomDistribution
 from pydrake.common.value import AbstractValue
 from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams
@@ -46,7 +47,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.framework import Context, Diagram, DiagramBuilder, OutputPort
 from pydrake.systems.primitives import (
     Adder,
     Demultiplexer,
@@ -85,12 +86,19 @@ from robogp.diagrams.demo.training import (
 from robogp.diagrams.kinematics_loop import (
     CONTROLLER,
     WAYPOINTS,
+    KinematicsLoopConfig,
     add_kinematic_learning,
     desired_state_polynomial,
     marker_poses_at,
     pose_difference,
 )
-from robogp.diagrams.robot_diagram import add_joint_control, add_robot_plant
+from robogp.diagrams.robot_diagram import (
+    JointControl,
+    RobotDiagramConfig,
+    RobotSpec,
+    add_joint_control,
+    add_robot_plant,
+)
 from robogp.models.collision import (
     CurrentMonitor,
     GravityCompensation,
@@ -100,6 +108,7 @@ from robogp.models.collision import (
     compliant_hold,
     detection_summary,
 )
+from robogp.models.kinematics import GPForwardKinematics
 from robogp.models.trajectories import QuinticWaypoints
 from robogp.systems.collision_monitor import CollisionMonitor
 from robogp.systems.collision_reaction import CollisionReaction
@@ -194,7 +203,7 @@ def make_robot_demo_diagram(robot: DemoRobot, config: RobotDemoConfig, models: R
                     feedforward, monitor, reaction, loggers, visualizer)
 
 
-def demo_reflex(robot: DemoRobot, joint_config, config: RobotDemoConfig) -> Reflex:
+def demo_reflex(robot: DemoRobot, joint_config: RobotDiagramConfig, config: RobotDemoConfig) -> Reflex:
     """config.reflex with the robot's PD gains (joint_config's, else its spec's) scaled."""
     kp, kd = (np.asarray(getattr(joint_config, name) or getattr(robot.spec, name), dtype=np.float64)
               for name in ("kp", "kd"))
@@ -203,13 +212,14 @@ def demo_reflex(robot: DemoRobot, joint_config, config: RobotDemoConfig) -> Refl
     return Reflex("yield", config.yield_damping_scale * kd)
 
 
-def _camera_sized(config: RobotDemoConfig, robot: DemoRobot):
+def _camera_sized(config: RobotDemoConfig, robot: DemoRobot) -> KinematicsLoopConfig:
     """config.kinematics with the robot's camera size."""
     return replace(config.kinematics, camera_width=robot.camera_width, camera_height=robot.camera_height)
 
 
-def _add_monitor(builder, robot: DemoRobot, plant: MultibodyPlant, control, desired_state, joint_split,
-                 models: RobotDemoModels, config: RobotDemoConfig) -> tuple[CollisionMonitor, object]:
+def _add_monitor(builder: DiagramBuilder, robot: DemoRobot, plant: MultibodyPlant, control: JointControl,
+                 desired_state: OutputPort, joint_split: Demultiplexer, models: RobotDemoModels,
+                 config: RobotDemoConfig) -> tuple[CollisionMonitor, OutputPort]:
     """The CollisionMonitor (its held flag: FC's monitor with the momentum observer) on
     q, q̇, q̈, the control errors against `desired_state` (2n), the commanded current and
     the measured one; returns it and the measured-current port."""
@@ -229,7 +239,7 @@ def _add_monitor(builder, robot: DemoRobot, plant: MultibodyPlant, control, desi
     return monitor, measured
 
 
-def _add_current_noise(builder, current, config: RobotDemoConfig, n: int):
+def _add_current_noise(builder: DiagramBuilder, current: OutputPort, config: RobotDemoConfig, n: int) -> OutputPort:
     """The measured current (n) [A]: `current` plus N(0, current_noise_std²) white noise
     drawn every monitor period."""
     noise = builder.AddSystem(RandomSource(RandomDistribution.kGaussian, n, config.monitor_period))
@@ -241,7 +251,7 @@ def _add_current_noise(builder, current, config: RobotDemoConfig, n: int):
     return total.get_output_port()
 
 
-def _add_errors(builder, desired_state, joint_state, n: int):
+def _add_errors(builder: DiagramBuilder, desired_state: OutputPort, joint_state: OutputPort, n: int) -> Demultiplexer:
     """A Demultiplexer of the control errors e_q = q_r − q (n) [rad], ė_q (n) [rad/s]."""
     negate = builder.AddSystem(Gain(-1.0, 2 * n))
     total = builder.AddSystem(Adder(2, 2 * n))
@@ -371,7 +381,7 @@ def _start(demo: RobotDemo) -> tuple[Simulator, object]:
     return Simulator(demo.diagram, context), context
 
 
-def _resume(demo: RobotDemo, context) -> None:
+def _resume(demo: RobotDemo, context: Context) -> None:
     """The `resume` command, the task re-planned from where the reflex left the arm: the
     reference filter restarts at rest at the present q, so that the PD takes over without
     a jump."""
@@ -380,7 +390,7 @@ def _resume(demo: RobotDemo, context) -> None:
     demo.diagram.GetInputPort("resume").FixValue(context, [1.0])
 
 
-def _structure(robot: DemoRobot, demo: RobotDemo, context) -> tuple[dict, object]:
+def _structure(robot: DemoRobot, demo: RobotDemo, context: Context) -> tuple[dict, GPForwardKinematics | None]:
     """The identified structure (identified on demand when it has not converged while
     moving) and the FK model, or None; the structure compared with the robot's truth: the
     tags along the chain from the base, joint k driven by column k of q, the file's types."""
@@ -430,7 +440,7 @@ def _reach_targets(robot: DemoRobot, demo: RobotDemo, config: RobotDemoConfig, s
     return runs
 
 
-def _push_now(robot: DemoRobot, demo: RobotDemo, config: RobotDemoConfig, context) -> Push:
+def _push_now(robot: DemoRobot, demo: RobotDemo, config: RobotDemoConfig, context: Context) -> Push:
     """The push of config, push_delay [s] from now, at push_body's centre of mass and
     tangent to circles about the base axis at the present configuration (see
     RobotDemoConfig for the defaults of its body and force)."""
@@ -444,7 +454,8 @@ def _push_now(robot: DemoRobot, demo: RobotDemo, config: RobotDemoConfig, contex
                 tuple(force * direction), body_centre(demo.plant, body))
 
 
-def push_force(plant: MultibodyPlant, robot: DemoRobot, q, body: str, direction, load: float) -> float:
+def push_force(plant: MultibodyPlant, robot: DemoRobot, q: ArrayLike, body: str, direction: ArrayLike,
+               load: float) -> float:
     """The force [N] along `direction` at `body`'s centre of mass whose joint torques Jᵀ F
     reach `load` of the effort limit on the joint they load most (its ratio), at q."""
     context = plant.CreateDefaultContext()
@@ -457,7 +468,8 @@ def push_force(plant: MultibodyPlant, robot: DemoRobot, q, body: str, direction,
     return float(load / (per_newton / robot.spec.drive.torque_limit).max())
 
 
-def _fk_error(robot: DemoRobot, demo: RobotDemo, config: RobotDemoConfig, fk, structure: dict) -> dict | None:
+def _fk_error(robot: DemoRobot, demo: RobotDemo, config: RobotDemoConfig, fk: GPForwardKinematics | None,
+              structure: dict) -> dict | None:
     """RMSE of the FK model's pose of the last marker against the plant's on held-out
     random configurations of the region: x, y, z [m], γ, β, α [rad]; beside it the median
     absolute position error [m] (the camera's depth outliers in the FK samples make the
@@ -501,7 +513,8 @@ def pd_only_waypoint_tracking(robot: DemoRobot, config: RobotDemoConfig, waypoin
             "pd_only_waypoints_rmse_per_joint_rad": np.sqrt((error ** 2).mean(axis=0)).tolist()}
 
 
-def _monitoring(logs: dict, push: Push, hold_start: float, observer_thresholds, settle: float = 1.0) -> dict:
+def _monitoring(logs: dict, push: Push, hold_start: float, observer_thresholds: np.ndarray,
+                settle: float = 1.0) -> dict:
     """Detection of the push by the monitor's collision flag (logged every 8 ms): first
     flagged time in the window and delay [s], the fraction of the window's updates
     flagged (held_fraction; current_held_fraction: FC's flag alone), false positives
@@ -574,7 +587,7 @@ def _reaction(logs: dict, push: Push, resume_s: float, config: RobotDemoConfig, 
             "rest_ms": 1e3 * float(time_s[still] - push.start) if at_rest else None}
 
 
-def robot_for_demo(spec, config: RobotDemoConfig) -> DemoRobot:
+def robot_for_demo(spec: RobotSpec, config: RobotDemoConfig) -> DemoRobot:
     """`demo_robot` of `spec` with config's way-point span and speed, camera size and view direction."""
     kin = config.kinematics
     return demo_robot(spec, waypoint_span=kin.waypoint_span, max_joint_speed=kin.max_joint_speed,

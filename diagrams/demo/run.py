@@ -23,7 +23,7 @@ import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 from robogp.diagrams.benches.harness import package_versions
 from robogp.diagrams.benches.montecarlo import json_default
@@ -221,7 +221,7 @@ def _reaction_section(document: dict) -> list[str]:
             f"![reaction]({figure})"]
 
 
-def _distance(vector) -> float:
+def _distance(vector: Sequence[float]) -> float:
     """Euclidean norm of the first three entries (a position or a force)."""
     return float(sum(v * v for v in vector[:3]) ** 0.5)
 

@@ -19,25 +19,30 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass, replace
 from functools import partial
+from typing import Callable, Iterable, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 from pydrake.geometry import (
     Box,
     Capsule,
     Convex,
     Cylinder,
     Ellipsoid,
+    GeometryId,
     GeometryInstance,
     IllustrationProperties,
     Mesh,
     PerceptionProperties,
     Rgba,
+    SceneGraph,
+    SceneGraphInspector,
     Sphere,
 )
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import Context, DiagramBuilder
 
 from robogp.diagrams.robot_diagram import RobotDiagramConfig, RobotSpec
 from robogp.models.kinematics.markers import camera_matrix
@@ -134,7 +139,8 @@ def demo_robot(spec: RobotSpec, *, waypoint_span: float = 0.5, max_joint_speed: 
                      hashlib.sha256(spec.path.read_bytes()).hexdigest())
 
 
-def _camera_for(points, direction, width: int, height: int, min_tag_pixels: float):
+def _camera_for(points: np.ndarray, direction: np.ndarray, width: int, height: int,
+                min_tag_pixels: float) -> tuple[np.ndarray, tuple[int, int]]:
     """(X_WC, (width, height) [px]) of the camera that sees `points` (`_fit_camera`), its
     image enlarged (same aspect) where a tag at the farthest point would be smaller than
     min_tag_pixels."""
@@ -160,7 +166,7 @@ def _plant(spec: RobotSpec, scene_graph: bool = True) -> MultibodyPlant:
     return plant
 
 
-def _plant_with_geometry(spec: RobotSpec):
+def _plant_with_geometry(spec: RobotSpec) -> tuple[MultibodyPlant, SceneGraph, tuple[str, ...]]:
     """(plant, scene graph, chain links base first) of the bare file, finalised."""
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
@@ -171,19 +177,20 @@ def _plant_with_geometry(spec: RobotSpec):
     return plant, scene_graph, links
 
 
-def _joint_limits(plant: MultibodyPlant, spec: RobotSpec):
+def _joint_limits(plant: MultibodyPlant, spec: RobotSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     index = [plant.GetJointByName(name).position_start() for name in spec.actuated_joints]
     return (plant.GetPositionLowerLimits()[index], plant.GetPositionUpperLimits()[index],
             plant.GetVelocityUpperLimits()[index])
 
 
-def _set(plant: MultibodyPlant, context, spec: RobotSpec, q) -> None:
+def _set(plant: MultibodyPlant, context: Context, spec: RobotSpec, q: ArrayLike) -> None:
     full = np.zeros(plant.num_positions())
     full[[plant.GetJointByName(name).position_start() for name in spec.actuated_joints]] = q
     plant.SetPositions(context, full)
 
 
-def _link_points(plant, spec, links, configurations) -> np.ndarray:
+def _link_points(plant: MultibodyPlant, spec: RobotSpec, links: Sequence[str],
+                 configurations: np.ndarray) -> np.ndarray:
     """Each link's centre of mass in the world at each configuration (T·(n+1), 3) [m]."""
     context = plant.CreateDefaultContext()
     points = []
@@ -195,7 +202,8 @@ def _link_points(plant, spec, links, configurations) -> np.ndarray:
     return np.array(points)
 
 
-def _marker_points(plant, spec, ids, configurations) -> np.ndarray:
+def _marker_points(plant: MultibodyPlant, spec: RobotSpec, ids: Iterable[int],
+                   configurations: np.ndarray) -> np.ndarray:
     """Each tag's centre and plate corners in the world at each configuration (T·(n+1)·5, 3) [m]."""
     context = plant.CreateDefaultContext()
     half = TAG_PLATE_SIZE / 2
@@ -224,7 +232,8 @@ def _fit_camera(points: np.ndarray, direction: np.ndarray, aspect: float, fill: 
     raise ValueError(f"camera: no distance below 30 m sees the robot's {len(points)} marker points")
 
 
-def _placed_tags(plant, inspector, spec, links, X_WC, check, width, height, rounds: int = 6) -> RobotSpec:
+def _placed_tags(plant: MultibodyPlant, inspector: SceneGraphInspector, spec: RobotSpec, links: Sequence[str],
+                 X_WC: np.ndarray, check: np.ndarray, width: int, height: int, rounds: int = 6) -> RobotSpec:
     """`spec` with tags added, placed by `_tag_mounts` and checked by rendering the robot
     at home and at the configurations `check`: a tag the detector misses in more than
     half of them is placed again on its next variant, up to `rounds` times; the placement
@@ -249,7 +258,8 @@ def _placed_tags(plant, inspector, spec, links, X_WC, check, width, height, roun
     return best
 
 
-def _tag_mounts(plant, inspector, spec, links, X_WC, variants) -> list[tuple[str, np.ndarray]]:
+def _tag_mounts(plant: MultibodyPlant, inspector: SceneGraphInspector, spec: RobotSpec, links: Sequence[str],
+                X_WC: np.ndarray, variants: np.ndarray) -> list[tuple[str, np.ndarray]]:
     """(link, X_LM (4, 4)) of each added tag (module docstring) at the robot's home, tag k
     on its variants[k]: each variant turns the tilt a third of the way round and stands
     the plate 4 cm further off."""
@@ -272,7 +282,7 @@ def _tag_mounts(plant, inspector, spec, links, X_WC, variants) -> list[tuple[str
     return mounts
 
 
-def _tilted(direction, tilt: float, azimuth: float) -> np.ndarray:
+def _tilted(direction: np.ndarray, tilt: float, azimuth: float) -> np.ndarray:
     """The unit vector `tilt` [rad] off `direction`, towards `azimuth` [rad] about it."""
     d = direction / np.linalg.norm(direction)
     side = np.cross(d, [0.0, 0.0, 1.0])
@@ -281,7 +291,7 @@ def _tilted(direction, tilt: float, azimuth: float) -> np.ndarray:
     return np.cos(tilt) * d + np.sin(tilt) * (np.cos(azimuth) * side + np.sin(azimuth) * up)
 
 
-def _apart(centre, normal, placed, X_WC) -> np.ndarray:
+def _apart(centre: np.ndarray, normal: np.ndarray, placed: Sequence[np.ndarray], X_WC: np.ndarray) -> np.ndarray:
     """`centre` moved sideways (in the plane of the tag) until, seen from the camera, it
     stands at least 1.2 plates from every centre in `placed`."""
     camera = X_WC[:3, 3]
@@ -297,14 +307,14 @@ def _apart(centre, normal, placed, X_WC) -> np.ndarray:
     return centre
 
 
-def _seen_apart(a, b, camera) -> bool:
+def _seen_apart(a: np.ndarray, b: np.ndarray, camera: np.ndarray) -> bool:
     ray_a, ray_b = a - camera, b - camera
     depth = min(np.linalg.norm(ray_a), np.linalg.norm(ray_b))
     angle = np.arccos(np.clip(ray_a @ ray_b / (np.linalg.norm(ray_a) * np.linalg.norm(ray_b)), -1, 1))
     return angle * depth >= 1.2 * TAG_PLATE_SIZE
 
 
-def _support(inspector, geometry, X_WB, normal) -> float:
+def _support(inspector: SceneGraphInspector, geometry: GeometryId, X_WB: np.ndarray, normal: np.ndarray) -> float:
     """max n·x over the visual `geometry` of a body at X_WB [m] (a mesh: its convex hull)."""
     X_WG = X_WB @ inspector.GetPoseInFrame(geometry).GetAsMatrix4()
     shape, n = inspector.GetShape(geometry), X_WG[:3, :3].T @ normal
@@ -327,7 +337,7 @@ def _support(inspector, geometry, X_WB, normal) -> float:
                      "placement does not bound; expected a box, cylinder, sphere, capsule, ellipsoid or mesh")
 
 
-def _plate_frame(centre, normal, spin: float) -> np.ndarray:
+def _plate_frame(centre: np.ndarray, normal: np.ndarray, spin: float) -> np.ndarray:
     """X_WM of a tag at `centre` facing `normal` (z out), x horizontal turned by `spin` [rad] about z."""
     helper = np.array([0.0, 0.0, 1.0]) if abs(normal[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
     x = np.cross(helper, normal)
@@ -340,7 +350,8 @@ def _plate_frame(centre, normal, spin: float) -> np.ndarray:
     return X
 
 
-def _add_with_tags(add_model, mounts, plant: MultibodyPlant, config) -> None:
+def _add_with_tags(add_model: Callable[[MultibodyPlant, RobotDiagramConfig], None],
+                   mounts: Sequence[tuple[str, np.ndarray]], plant: MultibodyPlant, config: RobotDiagramConfig) -> None:
     """`add_model`, then the tags of `mounts` [(link, X_LM)]: frames marker_k and, on a
     plant with a SceneGraph, textured plates (illustration and perception)."""
     add_model(plant, config)
@@ -355,7 +366,9 @@ def _add_with_tags(add_model, mounts, plant: MultibodyPlant, config) -> None:
             plant.RegisterVisualGeometry(body, plate)
 
 
-def _tag_properties(k: int, properties):
+def _tag_properties(k: int,
+                    properties: IllustrationProperties | PerceptionProperties
+                   ) -> IllustrationProperties | PerceptionProperties:
     properties.AddProperty("phong", "diffuse", Rgba(1.0, 1.0, 1.0, 1.0))
     properties.AddProperty("phong", "diffuse_map", str(tag_png(k)))
     return properties

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from pydrake.multibody.plant import MultibodyPlant
 
 from robogp.diagrams.collision_scenario import simulate_with_pushes
 from robogp.diagrams.datasets import generate_dataset
@@ -41,6 +42,7 @@ from robogp.models.collision import (
     load_current_estimator,
     variance_thresholds,
 )
+from robogp.models.datasets import Dataset
 from robogp.models.dynamics import GIPInverseDynamics, RigidBodyRegressor, load_gp_estimator
 from robogp.models.kinematics import identify_structure
 from robogp.models.kinematics.waypoints import waypoint_trajectory
@@ -142,7 +144,7 @@ def camera_structure(robot: DemoRobot, config: RobotDemoConfig) -> dict:
             "joint_signals": [int(j) for j in s.joint_signals]}
 
 
-def _full_positions(plant, robot: DemoRobot, q: np.ndarray) -> np.ndarray:
+def _full_positions(plant: MultibodyPlant, robot: DemoRobot, q: np.ndarray) -> np.ndarray:
     """q (T, n) of the actuated joints as the plant's positions (T, n_q), others at 0."""
     index = [plant.GetJointByName(name).position_start() for name in robot.spec.actuated_joints]
     full = np.zeros((len(q), plant.num_positions()))
@@ -204,7 +206,7 @@ def _fingerprint(robot: DemoRobot, config: RobotDemoConfig) -> dict:
     return json.loads(json.dumps(data, default=lambda value: np.asarray(value).tolist()))
 
 
-def _fit_monitor(robot: DemoRobot, config: RobotDemoConfig, data) -> tuple[FCCurrentEstimator, Thresholds]:
+def _fit_monitor(robot: DemoRobot, config: RobotDemoConfig, data: Dataset) -> tuple[FCCurrentEstimator, Thresholds]:
     """FC on the first 70 % of `data`; its thresholds (config.threshold_mode) from its
     largest errors on the rest × margin."""
     cut = int(0.7 * data.num_samples)
@@ -230,7 +232,7 @@ def demo_observer(robot: DemoRobot, config: RobotDemoConfig) -> MomentumObserver
     return MomentumObserver(robot.regressor_urdf, robot.spec.drive, period=config.monitor_period)
 
 
-def _fit_observer(robot: DemoRobot, config: RobotDemoConfig, data) -> Thresholds:
+def _fit_observer(robot: DemoRobot, config: RobotDemoConfig, data: Dataset) -> Thresholds:
     """σ_MO: the observer's largest |r / K_eq| on the collision-free `data`, taken at the
     monitor's period, × config.observer_margin."""
     stride = max(1, int(round(config.monitor_period / joint_control_config(robot.spec, config).log_period)))

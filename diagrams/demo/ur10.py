@@ -21,6 +21,7 @@ from robogp.diagrams.demo.robot import (
     train_robot_demo_models,
 )
 from robogp.diagrams.kinematics_camera import UR10_WORKSPACE_CENTER
+from robogp.diagrams.robot_diagram import RobotSpec
 from robogp.diagrams.robot_file import robot_from_file
 from robogp.diagrams.ur10 import UR10_SPEC
 from robogp.models.robots import ur10_urdf
@@ -33,7 +34,7 @@ __all__ = ["UR10DemoConfig", "UR10DemoModels", "UR10Demo", "QUICK_KINEMATICS", "
            "ur10_demo_robot", "make_ur10_demo_diagram", "train_ur10_demo_models", "run_ur10_demo"]
 
 
-def ur10_spec():
+def ur10_spec() -> RobotSpec:
     """The UR10 read from its file (base link_0), home UR10_WORKSPACE_CENTER, with the
     hand-written spec's gains and friction (the drive the file gives is already its own)."""
     return robot_from_file(ur10_urdf(), base_link="link_0", home=UR10_WORKSPACE_CENTER, kp=UR10_SPEC.kp,
