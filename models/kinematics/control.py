@@ -20,13 +20,18 @@ initial guesses to hand.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
+from numpy.typing import ArrayLike
 
 from robogp.models.arrays import DEFAULT_DTYPE
 
 from .poses import rotation_to_ypr, wrap_angle
+
+if TYPE_CHECKING:
+    from .forward import GPForwardKinematics
 
 
 @dataclass(frozen=True)
@@ -46,7 +51,7 @@ class ControllerConfig:
     starts: int = 0
 
 
-def pose_vector_of(X) -> np.ndarray:
+def pose_vector_of(X: ArrayLike) -> np.ndarray:
     """[x, y, z, γ, β, α] (6,) [m, rad] of a pose X (4, 4)."""
     X = np.asarray(X, dtype=np.float64)
     if X.shape != (4, 4) or not np.isfinite(X).all():
@@ -54,7 +59,7 @@ def pose_vector_of(X) -> np.ndarray:
     return np.concatenate([X[:3, 3], rotation_to_ypr(X[:3, :3])])
 
 
-def pose_error(fk, q: np.ndarray, p_target: np.ndarray) -> tuple[float, np.ndarray]:
+def pose_error(fk: GPForwardKinematics, q: np.ndarray, p_target: np.ndarray) -> tuple[float, np.ndarray]:
     """e_p [m, rad] at q (J,) and its gradient ∇_q e_p (J,) through the model `fk`."""
     q_t = torch.as_tensor(q, dtype=DEFAULT_DTYPE)[None].requires_grad_(True)
     with torch.enable_grad():
@@ -65,7 +70,7 @@ def pose_error(fk, q: np.ndarray, p_target: np.ndarray) -> tuple[float, np.ndarr
     return float(error.detach()), gradient[0].numpy()
 
 
-def pose_residual(fk, q: np.ndarray, p_target: np.ndarray) -> np.ndarray:
+def pose_residual(fk: GPForwardKinematics, q: np.ndarray, p_target: np.ndarray) -> np.ndarray:
     """p* − p̂(q) (6,) [m, rad] through the model `fk`, angle differences wrapped to [−π, π)."""
     with torch.no_grad():
         pose = fk.pose_vector(torch.as_tensor(q, dtype=DEFAULT_DTYPE)[None])[0].numpy()
@@ -73,7 +78,8 @@ def pose_residual(fk, q: np.ndarray, p_target: np.ndarray) -> np.ndarray:
     return np.concatenate([difference[:3], np.remainder(difference[3:] + np.pi, 2 * np.pi) - np.pi])
 
 
-def least_squares_step(fk, q: np.ndarray, p_target: np.ndarray, damping: float, max_change: float) -> np.ndarray:
+def least_squares_step(fk: GPForwardKinematics, q: np.ndarray, p_target: np.ndarray, damping: float,
+                       max_change: float) -> np.ndarray:
     """Δq (J,) = Jᵀ (J Jᵀ + λ² I)⁻¹ (p* − p̂(q)) at q (J,), scaled down so that its largest
     entry is at most max_change [rad or m]; J (6, J) the model's Jacobian, λ = damping."""
     jacobian = fk.jacobian(np.asarray(q, dtype=np.float64)[None])[0]
@@ -83,7 +89,7 @@ def least_squares_step(fk, q: np.ndarray, p_target: np.ndarray, damping: float, 
     return change if largest <= max_change else change * (max_change / largest)
 
 
-def kinematic_step(fk, q: np.ndarray, p_target: np.ndarray, step: float,
+def kinematic_step(fk: GPForwardKinematics, q: np.ndarray, p_target: np.ndarray, step: float,
                    damping: float | None = None) -> tuple[np.ndarray, float, float]:
     """One update from q (J,): of (2.24), or with `damping` the least-squares step capped
     at `step` (module docstring); the new q, its e_p and the step to use next."""
@@ -98,7 +104,8 @@ def kinematic_step(fk, q: np.ndarray, p_target: np.ndarray, step: float,
     return candidate, candidate_error, step
 
 
-def solve_joint_positions(fk, q_start, X_target, config: ControllerConfig = ControllerConfig()):
+def solve_joint_positions(fk: GPForwardKinematics, q_start: ArrayLike, X_target: ArrayLike,
+                          config: ControllerConfig = ControllerConfig()) -> tuple[np.ndarray, float, int]:
     """Iterates (2.24) from q_start (J,) towards the pose X_target (4, 4) of the modelled marker.
 
     Returns (q (J,), e_p, iterations) at the tolerance, the minimum step or the iteration cap.
@@ -118,7 +125,7 @@ def solve_joint_positions(fk, q_start, X_target, config: ControllerConfig = Cont
     return q, error, config.max_iterations
 
 
-def nearest_samples(q_samples, X_samples, X_target, count: int) -> np.ndarray:
+def nearest_samples(q_samples: ArrayLike, X_samples: ArrayLike, X_target: ArrayLike, count: int) -> np.ndarray:
     """The `count` rows of q_samples (N, J) whose poses X_samples (N, 4, 4) are nearest the
     pose X_target (4, 4) in the norm of e_p [m, rad], nearest first (N' ≤ count, J);
     samples with a non-finite pose (unseen markers) are skipped."""
@@ -135,7 +142,7 @@ def nearest_samples(q_samples, X_samples, X_target, count: int) -> np.ndarray:
     return q_samples[seen[order]]
 
 
-def best_start(fk, q, X_target, count: int) -> np.ndarray:
+def best_start(fk: GPForwardKinematics, q: ArrayLike, X_target: ArrayLike, count: int) -> np.ndarray:
     """Of q (J,) and the `count` training samples of `fk` (q_train_, poses_train_) whose
     poses lie nearest X_target (4, 4), the one of lowest e_p on the model (q first on ties)."""
     candidates = [np.asarray(q, dtype=np.float64)]
@@ -146,7 +153,8 @@ def best_start(fk, q, X_target, count: int) -> np.ndarray:
     return candidates[int(np.argmin(errors))].copy()
 
 
-def solve_from_starts(fk, starts, X_target, config: ControllerConfig = ControllerConfig()):
+def solve_from_starts(fk: GPForwardKinematics, starts: ArrayLike, X_target: ArrayLike,
+                      config: ControllerConfig = ControllerConfig()) -> tuple[np.ndarray, float, int, int]:
     """`solve_joint_positions` from each row of starts (S, J); the result of lowest e_p,
     the first on ties: (q (J,), e_p, iterations, index of its start)."""
     starts = np.atleast_2d(np.asarray(starts, dtype=np.float64))

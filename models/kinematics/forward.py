@@ -14,8 +14,9 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from numpy.typing import ArrayLike
 
-from robogp.models.arrays import DEFAULT_DTYPE, like_input
+from robogp.models.arrays import DEFAULT_DTYPE, Array, TensorLike, like_input
 from robogp.models.gp import ExactGP
 from robogp.models.kernels import Constant, Kernel, Linear
 
@@ -73,7 +74,7 @@ class GPForwardKinematics:
     """
 
     def __init__(self, structure: KinematicStructure, noise_std: float = 0.01, max_train: int = 400,
-                 restarts: int = 0, max_iter: int = 200, seed: int = 0, device=None):
+                 restarts: int = 0, max_iter: int = 200, seed: int = 0, device: torch.device | str | None = None):
         if not isinstance(structure, KinematicStructure) or not structure.identified:
             reason = getattr(structure, "reason", type(structure).__name__)
             raise ValueError(f"structure: expected an identified KinematicStructure, got one with reason {reason!r}")
@@ -94,7 +95,7 @@ class GPForwardKinematics:
         revolute = q[:, self._revolute]
         return torch.cat([torch.cos(revolute), torch.sin(revolute), q[:, self._prismatic]], dim=1)
 
-    def fit(self, q, T_target) -> "GPForwardKinematics":
+    def fit(self, q: TensorLike, T_target: ArrayLike) -> GPForwardKinematics:
         """Trains on joint signals q (N, J) and marker poses T_target (N, 4, 4) in the camera frame [m]
         (kept as q_train_ and poses_train_: starting points of the kinematic controller)."""
         x, position, rotation = self._training_data(q, T_target)
@@ -105,7 +106,7 @@ class GPForwardKinematics:
         self.rotation_gp_ = self._train(rotation_kernel(n_r), x, rotation)
         return self
 
-    def _training_data(self, q, T_target) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def _training_data(self, q: TensorLike, T_target: ArrayLike) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Inputs x (N, D), positions (N, 3) [m] and rotation entries R11, R21, R31, R32, R33 (N, 5)."""
         q_t = self._check_q(q)
         poses, seen = check_marker_poses(np.asarray(T_target, dtype=np.float64)[:, None])
@@ -122,7 +123,7 @@ class GPForwardKinematics:
         gp.fit(x[subset], y[subset], restarts=self.restarts, seed=self.seed, max_iter=self.max_iter)
         return gp.condition_on(x, y) if len(subset) < len(x) else gp
 
-    def condition_on(self, q, T_target) -> "GPForwardKinematics":
+    def condition_on(self, q: TensorLike, T_target: ArrayLike) -> GPForwardKinematics:
         """A copy with the trained hyperparameters conditioned on other data q (N, J), T_target
         (N, 4, 4) [m] (e.g. all samples, or more after reaching targets); nothing is retrained."""
         self._check_fitted()
@@ -132,7 +133,7 @@ class GPForwardKinematics:
         model.rotation_gp_.condition_on(x, rotation)
         return model
 
-    def save(self, directory) -> None:
+    def save(self, directory: str | Path) -> None:
         """Writes forward_kinematics.json (structure, options) and the two GPs' tensors
         (position_gp.pt, rotation_gp.pt) into `directory`."""
         self._check_fitted()
@@ -149,7 +150,7 @@ class GPForwardKinematics:
         self.rotation_gp_.save(directory / "rotation_gp.pt")
 
     @classmethod
-    def load(cls, directory, device=None) -> "GPForwardKinematics":
+    def load(cls, directory: str | Path, device: torch.device | str | None = None) -> GPForwardKinematics:
         """The model `save` wrote into `directory` (tensors read with weights_only=True)."""
         directory = Path(directory)
         meta = json.loads((directory / "forward_kinematics.json").read_text())
@@ -171,7 +172,7 @@ class GPForwardKinematics:
         entries, _ = self.rotation_gp_.posterior(x)
         return torch.cat([position, ypr_from_entries(entries)], dim=1)
 
-    def predict(self, q_new):
+    def predict(self, q_new: TensorLike) -> Array:
         """Poses (N, 4, 4) [m] of the marker at q_new (N, J); numpy in, numpy out (torch keeps its graph)."""
         q_t = self._check_q(q_new)
         with torch.set_grad_enabled(torch.is_grad_enabled() and q_t.requires_grad):
@@ -182,7 +183,7 @@ class GPForwardKinematics:
             X[:, 3, 3] = 1.0
         return like_input(X, q_new)
 
-    def jacobian(self, q):
+    def jacobian(self, q: TensorLike) -> Array:
         """∂[x, y, z, γ, β, α]/∂q (N, 6, J) at q (N, J) [m/rad or 1, rad/rad or rad/m]."""
         q_t = self._check_q(q).detach().requires_grad_(True)
         with torch.enable_grad():
@@ -190,7 +191,7 @@ class GPForwardKinematics:
             rows = [torch.autograd.grad(p[:, i].sum(), q_t, retain_graph=True)[0] for i in range(6)]
         return like_input(torch.stack(rows, dim=1), q)
 
-    def _check_q(self, q) -> torch.Tensor:
+    def _check_q(self, q: TensorLike) -> torch.Tensor:
         t = q.to(DEFAULT_DTYPE) if isinstance(q, torch.Tensor) else torch.as_tensor(np.asarray(q, dtype=np.float64))
         if t.ndim != 2 or t.shape[1] != self.num_joints or not torch.isfinite(t).all():
             raise ValueError(f"q: expected finite joint signals of shape (N, {self.num_joints}) [rad or m], "

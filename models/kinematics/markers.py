@@ -23,6 +23,7 @@ centre, x right, y up, z out of the tag.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Sequence
 
 import cv2
 import numpy as np
@@ -55,7 +56,7 @@ class MarkerObservations:
     def of(time: float, poses: dict, errors: dict, rejected: dict | None = None) -> "MarkerObservations":
         return MarkerObservations(float(time), dict(poses), dict(errors), dict(rejected or {}))
 
-    def as_array(self, ids) -> np.ndarray:
+    def as_array(self, ids: Sequence[int]) -> np.ndarray:
         """Poses (M, 4, 4) [m] of the tags `ids`, in that order, NaN where unseen."""
         out = np.full((len(ids), 4, 4), np.nan)
         for m, tag in enumerate(ids):
@@ -78,7 +79,7 @@ def camera_matrix(width: int, height: int, fov_y: float) -> np.ndarray:
     return np.array([[f, 0.0, width / 2 - 0.5], [0.0, f, height / 2 - 0.5], [0.0, 0.0, 1.0]])
 
 
-def _detect(grey: np.ndarray, refinement: int):
+def _detect(grey: np.ndarray, refinement: int) -> dict[int, np.ndarray]:
     parameters = cv2.aruco.DetectorParameters()
     parameters.cornerRefinementMethod = refinement
     detector = cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(DICTIONARY), parameters)
@@ -91,7 +92,7 @@ def grey_image(image: np.ndarray) -> np.ndarray:
     return image if image.ndim == 2 else cv2.cvtColor(np.ascontiguousarray(image[..., :3]), cv2.COLOR_RGB2GRAY)
 
 
-def detect_corners(image: np.ndarray, ids=None) -> dict[int, np.ndarray]:
+def detect_corners(image: np.ndarray, ids: Sequence[int] | None = None) -> dict[int, np.ndarray]:
     """Tag id → image corners (4, 2) [px] in an RGB(A) or grey uint8 image (only `ids` when given)."""
     grey = grey_image(image)
     found = _detect(grey, PRIMARY_REFINEMENT)
@@ -129,7 +130,7 @@ def marker_pose(corners: np.ndarray, K: np.ndarray, tag_size: float = TAG_SIZE,
     return X, error
 
 
-def _angle_between(rvec_1, rvec_2) -> float:
+def _angle_between(rvec_1: np.ndarray, rvec_2: np.ndarray) -> float:
     """The angle [rad] of the rotation between two Rodrigues vectors."""
     relative = cv2.Rodrigues(rvec_1)[0].T @ cv2.Rodrigues(rvec_2)[0]
     return float(np.arccos(np.clip((np.trace(relative) - 1) / 2, -1.0, 1.0)))
@@ -145,7 +146,7 @@ def border_is_intact(grey: np.ndarray, corners: np.ndarray) -> bool:
     square = np.float32([[-1, 1], [1, 1], [1, -1], [-1, -1]])             # cv2.aruco's corner order
     H = cv2.getPerspectiveTransform(square, corners.astype(np.float32))
 
-    def ring(r):                                                           # (4 · BORDER_SAMPLES) intensities
+    def ring(r: float) -> np.ndarray:                                      # (4 · BORDER_SAMPLES) intensities
         s = np.linspace(-r, r, BORDER_SAMPLES)
         edge = np.full_like(s, r)
         points = np.concatenate([np.column_stack(p) for p in ((s, edge), (s, -edge), (edge, s), (-edge, s))])
@@ -158,7 +159,7 @@ def border_is_intact(grey: np.ndarray, corners: np.ndarray) -> bool:
 
 
 def detect_markers(image: np.ndarray, K: np.ndarray, time: float = 0.0, tag_size: float = TAG_SIZE,
-                   ids=None) -> MarkerObservations:
+                   ids: Sequence[int] | None = None) -> MarkerObservations:
     """The MarkerObservations of an image: every tag found (only `ids` when given) with its pose,
     unless its pose is ambiguous or its border is not intact (then it is `rejected`)."""
     grey = grey_image(image)

@@ -8,11 +8,12 @@ names follow its definition of o (§2.2).
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 ORTHONORMAL_TOLERANCE = 1e-3        # max |RᵀR − I| of a measured rotation
 
 
-def check_marker_poses(marker_poses) -> tuple[np.ndarray, np.ndarray]:
+def check_marker_poses(marker_poses: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """marker_poses (T, M, 4, 4) [m] as float64 and its mask (T, M) of seen poses.
 
     A pose is unseen when all 16 entries are NaN; a partly NaN, infinite or
@@ -45,7 +46,7 @@ def relative_poses(X_C1: np.ndarray, X_C2: np.ndarray) -> tuple[np.ndarray, np.n
     return l, R1t @ X_C2[:, :3, :3]
 
 
-def rotation_to_ypr(R) -> np.ndarray:
+def rotation_to_ypr(R: ArrayLike) -> np.ndarray:
     """[γ, β, α] (…, 3) [rad] of rotations R (…, 3, 3) by the arctangents of (2.20)."""
     R = np.asarray(R)
     yaw = np.arctan2(R[..., 1, 0], R[..., 0, 0])
@@ -54,7 +55,7 @@ def rotation_to_ypr(R) -> np.ndarray:
     return np.stack([yaw, pitch, roll], axis=-1)
 
 
-def ypr_to_rotation(o) -> np.ndarray:
+def ypr_to_rotation(o: ArrayLike) -> np.ndarray:
     """R_z(γ) R_y(β) R_x(α) (…, 3, 3) of angles o = [γ, β, α] (…, 3) [rad]."""
     o = np.asarray(o, dtype=np.float64)
     c, s = np.cos(o), np.sin(o)
@@ -66,7 +67,7 @@ def ypr_to_rotation(o) -> np.ndarray:
     return R
 
 
-def rot_z(angle) -> np.ndarray:
+def rot_z(angle: ArrayLike) -> np.ndarray:
     """R_z(angle) (…, 3, 3) [rad]."""
     angle = np.asarray(angle, dtype=np.float64)
     c, s, zero, one = np.cos(angle), np.sin(angle), np.zeros_like(angle), np.ones_like(angle)
@@ -74,6 +75,6 @@ def rot_z(angle) -> np.ndarray:
                      np.stack([zero, zero, one], -1)], -2)
 
 
-def wrap_angle(angle):
+def wrap_angle(angle: ArrayLike) -> np.ndarray | float:
     """mod(angle + π, 2π) − π in [−π, π): the angle residual of (2.19) [rad]."""
     return angle - 2 * np.pi * np.floor((np.asarray(angle) + np.pi) / (2 * np.pi))

@@ -11,8 +11,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from itertools import combinations
+from typing import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .poses import check_marker_poses
 from .triplets import TripletResidual, marker_pair, score_triplet
@@ -46,7 +48,7 @@ class KinematicStructure:
         return len(self.joint_types)
 
 
-def identify_structure(marker_poses, q, xi_t: float = 0.02, xi_o: float = 0.1, *,
+def identify_structure(marker_poses: ArrayLike, q: ArrayLike, xi_t: float = 0.02, xi_o: float = 0.1, *,
                        xi_r: float | None = None, starts: int = 4, seed: int = 0) -> KinematicStructure:
     """The kinematic structure from marker poses (T, M, 4, 4) in the camera frame [m] (NaN
     where unseen) and joint signals q (T, J) in any order [rad or m], M = J + 1.
@@ -85,7 +87,7 @@ def identify_structure(marker_poses, q, xi_t: float = 0.02, xi_o: float = 0.1, *
                               tuple(residuals), **meta)
 
 
-def score_all_triplets(marker_poses, q, xi_t: float = 0.02, xi_o: float = 0.1, *,
+def score_all_triplets(marker_poses: ArrayLike, q: ArrayLike, xi_t: float = 0.02, xi_o: float = 0.1, *,
                        xi_r: float | None = None, starts: int = 4, seed: int = 0) -> list[TripletResidual]:
     """All three scores of every (unordered marker pair, joint) triplet, for confusion matrices."""
     poses, seen = check_marker_poses(marker_poses)
@@ -97,7 +99,7 @@ def score_all_triplets(marker_poses, q, xi_t: float = 0.02, xi_o: float = 0.1, *
             for pair in pairs for k in range(q.shape[1])]
 
 
-def check_joint_signals(q, num_frames: int) -> np.ndarray:
+def check_joint_signals(q: ArrayLike, num_frames: int) -> np.ndarray:
     """q as a finite float64 (T, J) array with T = num_frames."""
     q = np.asarray(q, dtype=np.float64)
     if q.ndim != 2 or q.shape[0] != num_frames:
@@ -107,7 +109,7 @@ def check_joint_signals(q, num_frames: int) -> np.ndarray:
     return q
 
 
-def _check_thresholds(xi_t, xi_o):
+def _check_thresholds(xi_t: float, xi_o: float) -> None:
     if not (xi_t > 0 and xi_o > 0):
         raise ValueError(f"xi_t, xi_o: expected positive thresholds [m], [rad], got {xi_t!r}, {xi_o!r}")
 
@@ -130,7 +132,7 @@ def _unidentifiable(seen: np.ndarray, q: np.ndarray) -> str | None:
     return None
 
 
-def _base_marker(poses, seen, xi_t, xi_o) -> tuple[int, str | None]:
+def _base_marker(poses: np.ndarray, seen: np.ndarray, xi_t: float, xi_o: float) -> tuple[int, str | None]:
     """The marker that moves least (std of position [m] over xi_t, of rotation entries over
     xi_o), provided its pose stays within both thresholds; else a reason."""
     motion = [max(poses[seen[:, m], m, :3, 3].std(0).max() / xi_t,
@@ -141,7 +143,8 @@ def _base_marker(poses, seen, xi_t, xi_o) -> tuple[int, str | None]:
     return base, None
 
 
-def _step_failure(markers, passed, scores) -> str:
+def _step_failure(markers: Sequence[int], passed: Sequence[TripletResidual],
+                  scores: Sequence[TripletResidual]) -> str:
     if passed:
         found = ", ".join(f"(marker {s.marker_2}, joint {s.joint}, {s.verdict})" for s in passed)
         return f"from marker {markers[-1]} several triplets pass: {found}"

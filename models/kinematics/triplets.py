@@ -108,12 +108,12 @@ def _solve_angles(R: np.ndarray, q: np.ndarray, guess: np.ndarray) -> tuple[np.n
     """The local least-squares solution of (2.19) from `guess` (6,), and its f_r [rad]."""
     measured, basis = rotation_to_ypr(R), np.stack([np.cos(q), np.sin(q), np.ones_like(q)], 1)   # (T, 3)
 
-    def residuals(theta):                                    # (6,) -> (3T,)
+    def residuals(theta: np.ndarray) -> np.ndarray:                                    # (6,) -> (3T,)
         R1, R2 = ypr_to_rotation(theta.reshape(2, 3))
         entries = basis @ _entry_coefficients(R1[ENTRY_ROWS], R2[:, ENTRY_COLUMNS]).T     # (T, 5)
         return wrap_angle(measured - _ypr_of_entries(entries)).ravel()
 
-    def jacobian(theta):                                     # (3T, 6), analytic
+    def jacobian(theta: np.ndarray) -> np.ndarray:                                     # (3T, 6), analytic
         (R1, R2), (dR1, dR2) = ypr_to_rotation(theta.reshape(2, 3)), _rotation_derivatives(theta)
         u, v = R1[ENTRY_ROWS], R2[:, ENTRY_COLUMNS]                                        # (5, 3), (3, 5)
         coefficients = _entry_coefficients(u, v)                                           # (5, 3)

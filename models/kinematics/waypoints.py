@@ -8,11 +8,12 @@ way-points in another order, so its trajectory differs but covers the same regio
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from robogp.models.trajectories import QuinticWaypoints
 
 
-def random_waypoints(center, span, count: int, seed: int) -> np.ndarray:
+def random_waypoints(center: ArrayLike, span: ArrayLike, count: int, seed: int) -> np.ndarray:
     """`count` way-points (K, J) [rad] uniform in center (J,) ± span [rad or m], a scalar or
     one a joint (J,)."""
     center = np.asarray(center, dtype=np.float64)
@@ -23,7 +24,8 @@ def random_waypoints(center, span, count: int, seed: int) -> np.ndarray:
     return center + np.random.default_rng(seed).uniform(-bound, bound, (count, center.size))
 
 
-def waypoint_trajectory(waypoints, order=None, max_joint_speed=0.5) -> QuinticWaypoints:
+def waypoint_trajectory(waypoints: ArrayLike, order: ArrayLike | None = None,
+                        max_joint_speed: ArrayLike = 0.5) -> QuinticWaypoints:
     """Rest-to-rest quintic segments through waypoints (K, J) [rad] in `order` (all, as given,
     when None); a segment lasts 1.875 max_j |Δq_j| / max_joint_speed_j [s] (a quintic's peak
     speed), max_joint_speed a scalar or one a joint (J,) [rad/s or m/s]."""
@@ -40,7 +42,7 @@ def sample_trajectory(trajectory: QuinticWaypoints, samples: int) -> np.ndarray:
     return trajectory.evaluate(np.linspace(0.0, trajectory.duration, samples))[0]
 
 
-def train_test_joint_signals(center, span: float, count: int, train_samples: int, test_samples: int,
+def train_test_joint_signals(center: ArrayLike, span: float, count: int, train_samples: int, test_samples: int,
                              seed: int, max_joint_speed: float = 0.5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(way-points (K, J), q of D_tr (train_samples, J), q of D_test (test_samples, J)) [rad];
     D_test visits the way-points in a random order drawn from `seed`."""
