@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
 
 from robogp.models.kinematics.control import ControllerConfig, best_start, kinematic_step, pose_error, pose_vector_of
 
@@ -52,7 +52,7 @@ class GPKinematicController(LeafSystem):
         self.DeclareStateOutputPort("q_des", self._q_des)
         self.DeclareStateOutputPort("error", self._error)
 
-    def _update(self, context, discrete_state):
+    def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         model = self._model.Eval(context)
         q_des = discrete_state.get_mutable_vector(self._q_des)
         step = context.get_discrete_state(self._step).GetAtIndex(0)
