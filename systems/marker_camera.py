@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from typing import Iterable
+
 import numpy as np
+from numpy.typing import ArrayLike
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import Context, LeafSystem, State
 from pydrake.systems.sensors import ImageRgba8U
 
 from robogp.models.kinematics.markers import MarkerObservations, detect_markers
@@ -31,7 +34,7 @@ class MarkerCamera(LeafSystem):
     black square's side [m]. Discrete: detects every `period` seconds.
     """
 
-    def __init__(self, K, period: float, ids=None, tag_size: float = TAG_SIZE):
+    def __init__(self, K: ArrayLike, period: float, ids: Iterable[int] | None = None, tag_size: float = TAG_SIZE):
         super().__init__()
         K = np.asarray(K, dtype=np.float64)
         if K.shape != (3, 3) or not period > 0:
@@ -44,7 +47,7 @@ class MarkerCamera(LeafSystem):
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
         self.DeclareStateOutputPort("marker_observations", self._observations)
 
-    def _update(self, context, state):
+    def _update(self, context: Context, state: State) -> None:
         rgba = self._image.Eval(context).data
         observations = detect_markers(rgba, self._K, context.get_time(), self._tag_size, self._ids)
         state.get_mutable_abstract_state(self._observations).set_value(observations)
