@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Callable, Iterable
 
 import numpy as np
+from numpy.typing import ArrayLike
 from pydrake.geometry import (
     ClippingRange,
     ColorRenderCamera,
@@ -20,10 +22,11 @@ from pydrake.geometry import (
     MakeRenderEngineVtk,
     RenderCameraCore,
     RenderEngineVtkParams,
+    SceneGraph,
 )
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
@@ -36,7 +39,8 @@ FOV_Y = np.deg2rad(45)             # vertical field of view [rad]
 UR10_WORKSPACE_CENTER = UR10_Q_REF + np.array([-0.02, -0.16, -0.2, 1.21, 1.1, 0.88])
 
 
-def add_rgbd_sensor(builder, scene_graph, X_WC, width: int, height: int, fov_y: float = FOV_Y) -> RgbdSensor:
+def add_rgbd_sensor(builder: DiagramBuilder, scene_graph: SceneGraph, X_WC: ArrayLike, width: int, height: int,
+                    fov_y: float = FOV_Y) -> RgbdSensor:
     """A VTK-rendered RgbdSensor at X_WC (4, 4) [m] of width × height px on `scene_graph`."""
     if not scene_graph.HasRenderer("vtk"):
         scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams()))
@@ -63,7 +67,8 @@ class RenderedRobot:
     """A robot with AprilTags (frames ``marker_<id>``) in front of a rendered camera of
     width × height px at X_WC (4, 4) [m]; add_model(plant) parses it and welds its base."""
 
-    def __init__(self, add_model, marker_ids, X_WC, width: int, height: int, fov_y: float = FOV_Y):
+    def __init__(self, add_model: Callable[[MultibodyPlant], None], marker_ids: Iterable[int], X_WC: ArrayLike,
+                 width: int, height: int, fov_y: float = FOV_Y):
         builder = DiagramBuilder()
         self.plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
         add_model(self.plant)
@@ -76,7 +81,7 @@ class RenderedRobot:
         self._context = self.diagram.CreateDefaultContext()
         self._frames = [self.plant.GetFrameByName(f"marker_{tag}") for tag in self.ids]
 
-    def marker_poses(self, q) -> RenderedFrames:
+    def marker_poses(self, q: ArrayLike) -> RenderedFrames:
         """Renders the arm at each q (T, n) [rad or m] and detects the tags."""
         q = np.asarray(q, dtype=np.float64)
         plant_context = self.plant.GetMyContextFromRoot(self._context)
@@ -102,12 +107,12 @@ class RenderedUR10(RenderedRobot):
     """The UR10 with its seven AprilTags in front of a rendered camera of width × height px
     at X_WC (4, 4) [m] (default `ur10_camera_pose()`)."""
 
-    def __init__(self, width: int = 1280, height: int = 960, fov_y: float = FOV_Y, X_WC=None):
+    def __init__(self, width: int = 1280, height: int = 960, fov_y: float = FOV_Y, X_WC: ArrayLike | None = None):
         super().__init__(_add_ur10, UR10_MARKER_IDS, ur10_camera_pose() if X_WC is None else X_WC,
                          width, height, fov_y)
 
 
-def _add_ur10(plant) -> None:
+def _add_ur10(plant: MultibodyPlant) -> None:
     Parser(plant).AddModels(str(ur10_urdf()))
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("link_0"))
 

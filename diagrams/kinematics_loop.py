@@ -17,15 +17,18 @@ target poses one after the other; the camera measures the poses reached.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 from pydrake.common.value import AbstractValue
+from pydrake.geometry import SceneGraph
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.controllers import InverseDynamicsController
-from pydrake.systems.framework import Diagram, DiagramBuilder, InputPortIndex
+from pydrake.systems.framework import Diagram, DiagramBuilder, InputPortIndex, OutputPort
 from pydrake.systems.primitives import Demultiplexer, MatrixGain, PortSwitch, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
@@ -35,6 +38,7 @@ from robogp.models.kinematics.markers import camera_matrix
 from robogp.models.kinematics.poses import wrap_angle
 from robogp.models.kinematics.waypoints import random_waypoints, waypoint_trajectory
 from robogp.models.robots import UR10_MARKER_IDS, ur10_camera_pose, ur10_urdf
+from robogp.models.trajectories import JointTrajectory
 from robogp.systems.gp_kinematic_controller import GPKinematicController
 from robogp.systems.ideal_marker_camera import IdealMarkerCamera
 from robogp.systems.marker_camera import MarkerCamera
@@ -139,8 +143,10 @@ def make_kinematics_loop_diagram(config: KinematicsLoopConfig) -> KinematicsLoop
     return KinematicsLoop(diagram, plant, trajectory, camera, identifier, controller)
 
 
-def add_kinematic_learning(builder, plant: MultibodyPlant, scene_graph, joint_position,
-                           config: KinematicsLoopConfig, marker_ids=UR10_MARKER_IDS, X_WC=None):
+def add_kinematic_learning(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph: SceneGraph,
+                           joint_position: OutputPort, config: KinematicsLoopConfig,
+                           marker_ids: Sequence[int] = UR10_MARKER_IDS, X_WC: ArrayLike | None = None
+                           ) -> tuple[IdealMarkerCamera | MarkerCamera, StructureIdentifier, GPKinematicController]:
     """Camera ─ StructureIdentifier ─ GPKinematicController on `plant` (tags `marker_ids`,
     frames ``marker_<id>``; the UR10's by default), both fed by the output port
     `joint_position` (n) [rad or m]; the camera at X_WC (4, 4) [m] (default
@@ -162,7 +168,8 @@ def add_kinematic_learning(builder, plant: MultibodyPlant, scene_graph, joint_po
     return camera, identifier, controller
 
 
-def _add_camera(builder, plant, scene_graph, config: KinematicsLoopConfig, marker_ids, X_WC):
+def _add_camera(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph: SceneGraph, config: KinematicsLoopConfig,
+                marker_ids: Sequence[int], X_WC: np.ndarray) -> IdealMarkerCamera | MarkerCamera:
     if config.camera == "ideal":
         markers = {tag: plant.GetFrameByName(f"marker_{tag}") for tag in marker_ids}
         camera = builder.AddSystem(IdealMarkerCamera(plant, markers, X_WC, config.camera_period,
@@ -177,7 +184,7 @@ def _add_camera(builder, plant, scene_graph, config: KinematicsLoopConfig, marke
     return camera
 
 
-def desired_state_polynomial(trajectory) -> PiecewisePolynomial:
+def desired_state_polynomial(trajectory: JointTrajectory) -> PiecewisePolynomial:
     """[q; q̇] of the way-point trajectory as a cubic Hermite on 10 ms knots, held at the end."""
     times = np.arange(0.0, trajectory.duration + 0.02, 0.01)
     q, qd, qdd = trajectory.evaluate(times)
@@ -190,7 +197,7 @@ def target_poses(loop: KinematicsLoop, config: KinematicsLoopConfig, marker: int
     return marker_poses_at(loop.plant, q, marker)
 
 
-def marker_poses_at(plant: MultibodyPlant, q, marker: int, X_WC=None) -> np.ndarray:
+def marker_poses_at(plant: MultibodyPlant, q: ArrayLike, marker: int, X_WC: ArrayLike | None = None) -> np.ndarray:
     """X_CM (T, 4, 4) [m]: the true pose of `marker` in the frame of the camera at X_WC (4, 4)
     (default `ur10_camera_pose()`) at each q (T, n) [rad or m] (the plant's positions)."""
     context = plant.CreateDefaultContext()
@@ -253,7 +260,7 @@ def run_kinematics_loop(config: KinematicsLoopConfig) -> dict:
             "true_rmse": np.sqrt(np.mean(np.array([r["true_error"] for r in runs]) ** 2, axis=0)).tolist()}
 
 
-def pose_difference(X, X_target) -> np.ndarray:
+def pose_difference(X: ArrayLike, X_target: ArrayLike) -> np.ndarray:
     """[x, y, z, γ, β, α] of X minus X_target (6,) [m, rad], angles wrapped."""
     difference = pose_vector_of(X) - pose_vector_of(X_target)
     difference[3:] = wrap_angle(difference[3:])
