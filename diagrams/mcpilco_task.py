@@ -38,6 +38,7 @@ from robogp.models.mcpilco import (
     run_mcpilco,
     trial_metrics,
 )
+from robogp.models.mcpilco.algorithm import RealSystem
 from robogp.systems.mc_pilco_policy import MCPilcoPolicy
 
 TASKS_DIRECTORY = Path(__file__).resolve().parent.parent / "models" / "mcpilco" / "tasks"
@@ -300,7 +301,7 @@ def run_task_trial(task: MCPilcoTask, seed: int, policy: RBFPolicy | None = None
     simulator.AdvanceTo((steps + 0.5) * task.period)   # the sample at trial_duration included
     context = simulator.get_context()
 
-    def log(logger):
+    def log(logger: VectorLogSink) -> np.ndarray:
         return np.array(logger.FindLog(context).data().T)
 
     # A logger sees an update of its time only at the next sample: the input applied on
@@ -310,10 +311,10 @@ def run_task_trial(task: MCPilcoTask, seed: int, policy: RBFPolicy | None = None
                  true_states=log(handles.state_logger)[: steps + 1])
 
 
-def task_system(task: MCPilcoTask, learner_seed: int):
+def task_system(task: MCPilcoTask, learner_seed: int) -> RealSystem:
     """The real system of one learner seed: trial k on the task's plant, seeded by (seed, k)."""
 
-    def interact(trial: int, policy):
+    def interact(trial: int, policy: RBFPolicy | None) -> Trial:
         seed = int(np.random.SeedSequence([learner_seed, trial, 7]).generate_state(1)[0])
         return run_task_trial(task, seed, policy)
 
