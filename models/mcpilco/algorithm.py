@@ -14,6 +14,7 @@ from typing import Callable
 
 import numpy as np
 import torch
+from numpy.typing import ArrayLike
 
 from robogp.models.mcpilco.cost import SaturatingCost, StateCost
 from robogp.models.mcpilco.dynamics import SpeedIntegrationModel
@@ -224,7 +225,7 @@ def _save(result: MCPilcoResult, checkpoint_dir: str | Path | None) -> None:
     path.with_suffix(".tmp").replace(path)
 
 
-def _tensor(values) -> torch.Tensor:
+def _tensor(values: ArrayLike) -> torch.Tensor:
     return torch.tensor(np.array(values, dtype=np.float64))
 
 
@@ -259,7 +260,7 @@ def _check_same_config(stored: MCPilcoConfig, given: MCPilcoConfig) -> None:
                          f"fields (stored, given): {differing}")
 
 
-def exploration_forces(steps: int, input_limit, seed: int) -> np.ndarray:
+def exploration_forces(steps: int, input_limit: ArrayLike, seed: int) -> np.ndarray:
     """Random exploration (trial 0): inputs (steps, m), each uniform in ±input_limit (m)."""
     limit = np.atleast_1d(np.asarray(input_limit, dtype=np.float64))
     return np.random.default_rng(int(seed)).uniform(-limit, limit, (int(steps), limit.size))
