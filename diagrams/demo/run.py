@@ -26,7 +26,7 @@ import json
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 from robogp.diagrams.benches.harness import config_yaml, load_config, package_versions
 from robogp.diagrams.benches.montecarlo import json_default
@@ -284,7 +284,7 @@ def _reaction_section(document: dict) -> list[str]:
             f"![reaction]({figure})"]
 
 
-def _distance(vector) -> float:
+def _distance(vector: Sequence[float]) -> float:
     """Euclidean norm of the first three entries (a position or a force)."""
     return float(sum(v * v for v in vector[:3]) ** 0.5)
 
