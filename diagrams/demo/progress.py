@@ -9,7 +9,7 @@ from collections.abc import Iterable, Iterator, Sequence
 from typing import TypeVar
 
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import EventStatus
+from pydrake.systems.framework import Context, EventStatus
 from tqdm import tqdm
 
 Item = TypeVar("Item")
@@ -95,7 +95,7 @@ class SimulationProgress:
         self._close_bar()
         self._simulator.clear_monitor()
 
-    def _monitor(self, context) -> EventStatus:
+    def _monitor(self, context: Context) -> EventStatus:
         if self._bar is not None:
             self._bar.update(min(context.get_time() - self._start, self._bar.total) - self._bar.n)
         return EventStatus.DidNothing()
