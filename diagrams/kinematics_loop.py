@@ -55,7 +55,8 @@ class KinematicsLoopConfig:
     [s] and step ν of (2.24), or with damping λ [m, rad] the least-squares step capped at
     step [rad] (see `robogp.models.kinematics.control`); starts: the FK model's training
     samples nearest a target the controller may start from; targets: random target poses,
-    settle_time [s] each;
+    settle_time [s] each; camera_feedback: the controller corrects its model by the camera's
+    pose of the marker whenever the arm rests (`GPKinematicController` with marker ids);
     kp [1/s²], kd [1/s]: the inverse-dynamics joint controller's gains; time_step [s] of
     the plant.
     """
@@ -79,6 +80,7 @@ class KinematicsLoopConfig:
     starts: int = 0
     targets: int = 5
     settle_time: float = 6.0
+    camera_feedback: bool = False
     kp: float = 100.0
     kd: float = 20.0
     time_step: float = 1e-3
@@ -145,7 +147,8 @@ def add_kinematic_learning(builder, plant: MultibodyPlant, scene_graph, joint_po
     frames ``marker_<id>``; the UR10's by default), both fed by the output port
     `joint_position` (n) [rad or m]; the camera at X_WC (4, 4) [m] (default
     `ur10_camera_pose()`); the controller's `target_pose` input and `q_des` output are left
-    for the caller. Returns (camera, identifier, controller)."""
+    for the caller; with config.camera_feedback the camera feeds the controller too.
+    Returns (camera, identifier, controller)."""
     X_WC = ur10_camera_pose() if X_WC is None else np.asarray(X_WC, dtype=np.float64)
     camera = _add_camera(builder, plant, scene_graph, config, marker_ids, X_WC)
     n = joint_position.size()
@@ -156,7 +159,10 @@ def add_kinematic_learning(builder, plant: MultibodyPlant, scene_graph, joint_po
     builder.Connect(joint_position, identifier.GetInputPort("joint_position"))
     controller = builder.AddSystem(GPKinematicController(n, config.controller_period,
                                                          ControllerConfig(step=config.step, damping=config.damping,
-                                                                          starts=config.starts)))
+                                                                          starts=config.starts),
+                                                         marker_ids if config.camera_feedback else None))
+    if config.camera_feedback:
+        builder.Connect(camera.get_output_port(), controller.GetInputPort("marker_observations"))
     builder.Connect(identifier.GetOutputPort("forward_kinematics"), controller.GetInputPort("forward_kinematics"))
     builder.Connect(joint_position, controller.GetInputPort("joint_position"))
     return camera, identifier, controller

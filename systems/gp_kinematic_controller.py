@@ -7,7 +7,14 @@ from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
-from robogp.models.kinematics.control import ControllerConfig, best_start, kinematic_step, pose_error, pose_vector_of
+from robogp.models.kinematics.control import (
+    ControllerConfig,
+    best_start,
+    kinematic_step,
+    measured_offset,
+    pose_error,
+    pose_vector_of,
+)
 
 
 class GPKinematicController(LeafSystem):
@@ -20,6 +27,7 @@ class GPKinematicController(LeafSystem):
         - target_pose
         - forward_kinematics
         - joint_position
+        - marker_observations
         output_ports:
         - q_des
         - error
@@ -33,9 +41,17 @@ class GPKinematicController(LeafSystem):
     whichever of joint_position and the model's training samples nearest the target has
     the lowest e_p, `best_start`);
     error (1): e_p [m, rad], NaN without a model. Discrete: every `period` seconds.
+
+    Camera feedback (marker_ids given: the ids of the markers in the order of the model's
+    structure; without them marker_observations may stay unconnected): marker_observations
+    are the camera's MarkerObservations; whenever the arm
+    rests (no joint moved more than config.rest_tolerance since the last update) and the
+    camera saw the modelled marker since then, the offset b = p_meas − p̂(q) replaces the
+    last one and the iteration heads for p* − b with ν = config.step (e_p is then against
+    p* − b); a new target starts with b = 0.
     """
 
-    def __init__(self, num_joints: int, period: float, config: ControllerConfig | None = None):
+    def __init__(self, num_joints: int, period: float, config: ControllerConfig | None = None, marker_ids=None):
         super().__init__()
         config = ControllerConfig() if config is None else config
         if not period > 0 or not config.step > 0:
@@ -44,10 +60,15 @@ class GPKinematicController(LeafSystem):
         self._target = self.DeclareAbstractInputPort("target_pose", AbstractValue.Make(RigidTransform()))
         self._model = self.DeclareAbstractInputPort("forward_kinematics", AbstractValue.Make(object()))
         self._q = self.DeclareVectorInputPort("joint_position", num_joints)
+        self._ids = None if marker_ids is None else tuple(int(i) for i in marker_ids)
+        self._observations = self.DeclareAbstractInputPort("marker_observations", AbstractValue.Make(object()))
         self._q_des = self.DeclareDiscreteState(num_joints)
         self._error = self.DeclareDiscreteState([np.nan])
         self._step = self.DeclareDiscreteState([np.nan])       # ν now; NaN until a model arrives
         self._last_target = self.DeclareDiscreteState(np.full(6, np.nan))   # [x, y, z, γ, β, α] [m, rad]
+        self._offset = self.DeclareDiscreteState(np.zeros(6))              # b [m, rad]
+        self._last_q = self.DeclareDiscreteState(np.full(num_joints, np.nan))  # q at the last update
+        self._last_time = self.DeclareDiscreteState([-np.inf])              # of the last update [s]
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self.DeclareStateOutputPort("q_des", self._q_des)
         self.DeclareStateOutputPort("error", self._error)
@@ -56,19 +77,42 @@ class GPKinematicController(LeafSystem):
         model = self._model.Eval(context)
         q_des = discrete_state.get_mutable_vector(self._q_des)
         step = context.get_discrete_state(self._step).GetAtIndex(0)
+        q_now = self._q.Eval(context).copy()
+        discrete_state.get_mutable_vector(self._last_q).SetFromVector(q_now)
+        discrete_state.get_mutable_vector(self._last_time).SetAtIndex(0, context.get_time())
         if not hasattr(model, "pose_vector"):
-            q_des.SetFromVector(self._q.Eval(context))
+            q_des.SetFromVector(q_now)
             return
         q = context.get_discrete_state(self._q_des).CopyToVector()
+        offset = context.get_discrete_state(self._offset).CopyToVector()
         target = pose_vector_of(self._target.Eval(context).GetAsMatrix4())
         if np.isnan(step) or not np.array_equal(target, context.get_discrete_state(self._last_target).CopyToVector()):
-            q, step = self._q.Eval(context).copy(), self._config.step   # a new model or target: start afresh
+            q, step, offset = q_now, self._config.step, np.zeros(6)   # a new model or target: start afresh
             if self._config.starts:
                 q = best_start(model, q, self._target.Eval(context).GetAsMatrix4(), self._config.starts)
-        error = pose_error(model, q, target)[0]
+        else:
+            measured = self._measured_offset(context, model, q_now)
+            if measured is not None:
+                offset, step = measured, self._config.step
+        error = pose_error(model, q, target - offset)[0]
         if error >= self._config.tolerance and step >= self._config.min_step:
-            q, error, step = kinematic_step(model, q, target, step, self._config.damping)
+            q, error, step = kinematic_step(model, q, target - offset, step, self._config.damping)
         q_des.SetFromVector(q)
         discrete_state.get_mutable_vector(self._error).SetAtIndex(0, error)
         discrete_state.get_mutable_vector(self._step).SetAtIndex(0, step)
         discrete_state.get_mutable_vector(self._last_target).SetFromVector(target)
+        discrete_state.get_mutable_vector(self._offset).SetFromVector(offset)
+
+    def _measured_offset(self, context, model, q_now: np.ndarray) -> np.ndarray | None:
+        """b at q_now when the arm rests and the camera saw the modelled marker since the
+        last update; else None."""
+        if self._ids is None:
+            return None
+        q_last = context.get_discrete_state(self._last_q).CopyToVector()
+        observations = self._observations.Eval(context)
+        marker = self._ids[model.structure.marker_sequence[-1]]
+        if (not np.isfinite(q_last).all() or np.abs(q_now - q_last).max() > self._config.rest_tolerance
+                or not hasattr(observations, "poses") or marker not in observations.poses
+                or observations.time < context.get_discrete_state(self._last_time).GetAtIndex(0)):
+            return None
+        return measured_offset(model, q_now, observations.poses[marker])

@@ -24,7 +24,7 @@ class MarkerCamera(LeafSystem):
 
     color_image: an ImageRgba8U (an RgbdSensor's colour output); marker_observations: a
     MarkerObservations (time [s], tag id → X_CM (4, 4) [m], reprojection error [px]); a
-    tag not seen is absent; one detected with an invalid pose (ambiguous, or its border
+    tag not seen is absent; one detected with an invalid pose (ambiguous, oblique, or its border
     not intact: partly hidden) is absent from the poses and listed in `rejected` with the
     reason. K: intrinsics (3, 3) [px] of the sensor; ids: the tags to
     report (all when None; given, missed ids get a SUBPIX fallback pass); tag_size: the

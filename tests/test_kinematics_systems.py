@@ -202,3 +202,43 @@ def test_controller_with_starts_begins_at_the_training_sample_nearest_the_target
         if starts:
             assert np.abs(first - q[17]).max() < 0.15           # it began at (and stepped from) the sample
     assert start_error[5] < 0.5 * start_error[0], start_error
+
+
+class _ShiftedModel:
+    """A forward-kinematics model off by a constant pose offset: a learned model's error at a target."""
+
+    def __init__(self, fk, offset):
+        self.fk, self.offset, self.structure = fk, np.asarray(offset, dtype=np.float64), fk.structure
+
+    def pose_vector(self, q):
+        import torch
+        return self.fk.pose_vector(q) + torch.as_tensor(self.offset, dtype=q.dtype)
+
+    def jacobian(self, q):
+        return self.fk.jacobian(q)
+
+
+def test_controller_with_camera_feedback_reaches_the_target_its_model_misses(learned):
+    chain, fk, last = _learned_fk(learned)
+    model = _ShiftedModel(fk, [0.0, 0.0, 0.02, 0.0, 0.0, 0.0])         # 2 cm off along the camera's z
+    q0, q_target = np.array([0.1, 0.2, -0.1]), np.array([0.4, -0.1, 0.2])
+    X_target = chain.marker_poses(q_target[None])[0, last]
+    errors = {}
+    for feedback in (False, True):
+        controller = GPKinematicController(3, 0.1, ControllerConfig(step=0.1, damping=0.05),
+                                           marker_ids=range(4) if feedback else None)
+        c = controller.CreateDefaultContext()
+        controller.GetInputPort("target_pose").FixValue(c, RigidTransform(X_target))
+        controller.GetInputPort("forward_kinematics").FixValue(c, AbstractValue.Make(model))
+        q = q0
+        for k in range(60):                                  # the arm at q_des one update later
+            c.SetTime(0.1 * k)
+            controller.GetInputPort("joint_position").FixValue(c, q)
+            if feedback:
+                seen = chain.marker_poses(q[None])[0]
+                controller.GetInputPort("marker_observations").FixValue(c, MarkerObservations.of(
+                    0.1 * k, {m: seen[m] for m in range(4)}, {m: 0.0 for m in range(4)}))
+            c.SetDiscreteState(controller.EvalUniquePeriodicDiscreteUpdate(c))
+            q = controller.GetOutputPort("q_des").Eval(c).copy()
+        errors[feedback] = np.linalg.norm(chain.marker_poses(q[None])[0, last, :3, 3] - X_target[:3, 3])
+    assert errors[False] > 0.005 and errors[True] < 0.001, errors

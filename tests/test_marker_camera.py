@@ -21,8 +21,14 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import CameraInfo, ImageRgba8U, RgbdSensor
 from scipy.spatial.transform import Rotation
 
-from robogp.models.kinematics.markers import MarkerObservations, camera_matrix
-from robogp.models.robots import UR10_MARKER_IDS, UR10_Q_REF, ur10_camera_pose, ur10_urdf
+from robogp.models.kinematics.markers import (
+    MAX_VIEW_ANGLE,
+    MarkerObservations,
+    camera_matrix,
+    detect_markers,
+    view_angle,
+)
+from robogp.models.robots import TAG_PLATE_SIZE, UR10_MARKER_IDS, UR10_Q_REF, tag_png, ur10_camera_pose, ur10_urdf
 from robogp.systems.marker_camera import MarkerCamera
 
 WIDTH, HEIGHT, FOV_Y = 1280, 960, np.deg2rad(45)
@@ -147,3 +153,31 @@ def test_a_tag_with_an_object_over_one_corner_is_rejected_and_a_clear_one_is_not
     Simulator(camera, context).AdvanceTo(0.01)
     observations = camera.get_output_port().Eval(context)
     assert 3 not in observations.poses and observations.rejected == {3: "border"}
+
+
+def _tag_image(tilt: float, tag: int = 3, width: int = 960, height: int = 720) -> tuple[np.ndarray, np.ndarray]:
+    """A grey image of tag `tag`'s plate 1.5 m in front of the camera, turned `tilt` [rad]
+    about its x axis, drawn by a homography of its PNG; and the camera's K."""
+    K = camera_matrix(width, height, FOV_Y)
+    X = np.eye(4)
+    X[:3, :3] = Rotation.from_rotvec([np.pi + tilt, 0.0, 0.0]).as_matrix()     # facing the camera, then tilted
+    X[:3, 3] = [0.0, 0.0, 1.5]
+    half = TAG_PLATE_SIZE / 2
+    plate = np.array([[-half, half, 0.0], [half, half, 0.0], [half, -half, 0.0], [-half, -half, 0.0]])
+    seen = (K @ (plate @ X[:3, :3].T + X[:3, 3]).T).T
+    texture = cv2.imread(str(tag_png(tag)), cv2.IMREAD_GRAYSCALE)
+    side = texture.shape[0] - 1
+    H = cv2.getPerspectiveTransform(np.float32([[0, 0], [side, 0], [side, side], [0, side]]),
+                                    np.float32(seen[:, :2] / seen[:, 2:]))
+    return cv2.warpPerspective(texture, H, (width, height), borderValue=90), K
+
+
+def test_a_tag_seen_obliquely_is_rejected_and_a_facing_one_is_not():
+    for tilt, reported in ((np.deg2rad(30.0), True), (MAX_VIEW_ANGLE + np.deg2rad(10.0), False)):
+        image, K = _tag_image(tilt)
+        observations = detect_markers(image, K, ids=[3])
+        assert (3 in observations.poses) == reported, (np.rad2deg(tilt), observations.rejected)
+        if reported:
+            assert abs(view_angle(observations.poses[3]) - tilt) < np.deg2rad(3.0)
+        else:
+            assert observations.rejected == {3: "oblique"}

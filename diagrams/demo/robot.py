@@ -100,6 +100,7 @@ from robogp.models.collision import (
     compliant_hold,
     detection_summary,
 )
+from robogp.models.kinematics.markers import detect_markers
 from robogp.models.trajectories import QuinticWaypoints
 from robogp.systems.collision_monitor import CollisionMonitor
 from robogp.systems.collision_reaction import CollisionReaction
@@ -311,7 +312,8 @@ def run_robot_demo(robot: DemoRobot, config: RobotDemoConfig, out: Path, meshcat
     result = {"robot": _robot_summary(robot), "structure": structure,
               "fk_error": _fk_error(robot, demo, config, fk, structure),
               "tracking": {**_tracking(logs, phases), **pd_only, "reach": reach},
-              "monitoring": _monitoring(logs, push, hold_start, models.observer_thresholds.values),
+              "monitoring": _monitoring(logs, push, hold_start, models.observer_thresholds.values,
+                                        config.monitor_period),
               "reaction": _reaction(logs, push, resume_s, config),
               "phases_s": phases,
               "simulated_s": float(context.get_time()), "models_loaded": models.loaded,
@@ -413,8 +415,7 @@ def _reach_targets(robot: DemoRobot, demo: RobotDemo, config: RobotDemoConfig, s
     demo.diagram.GetInputPort("reference_selector").FixValue(context, AbstractValue.Make(CONTROLLER))
     plant_context = demo.plant.GetMyContextFromRoot(context)
     fk = demo.identifier.GetOutputPort("forward_kinematics").Eval(demo.identifier.GetMyContextFromRoot(context))
-    q_targets = robot.region(max(kin.targets, 2), kin.seed + 1)
-    targets = marker_poses_at(demo.plant, q_targets[:kin.targets], marker, robot.X_WC)
+    targets = marker_poses_at(demo.plant, seen_targets(robot, demo, config, marker), marker, robot.X_WC)
     runs = []
     for X_target in targets:
         demo.diagram.GetInputPort("target_pose").FixValue(context, RigidTransform(X_target))
@@ -428,6 +429,28 @@ def _reach_targets(robot: DemoRobot, demo: RobotDemo, config: RobotDemoConfig, s
                      "e_p": float(demo.controller.GetOutputPort("error").Eval(
                          demo.controller.GetMyContextFromRoot(context))[0])})
     return runs
+
+
+def seen_targets(robot: DemoRobot, demo: RobotDemo, config: RobotDemoConfig, marker: int,
+                 candidates_per_target: int = 8) -> np.ndarray:
+    """The target configurations (targets, n): the first random configurations of the
+    way-point region (seed + 1) at which the camera reports the modelled `marker`'s pose,
+    rendered in a context of its own (the FK model learned from such views, and the
+    controller's camera feedback needs one); the first ones drawn where too few are seen."""
+    kin = config.kinematics
+    candidates = robot.region(max(candidates_per_target * kin.targets, 2), kin.seed + 1)
+    context = demo.diagram.CreateDefaultContext()
+    plant_context = demo.plant.GetMyMutableContextFromRoot(context)
+    camera_context = demo.camera.GetMyContextFromRoot(context)
+    tag = robot.marker_ids[marker]
+    seen = []
+    for q in candidates:
+        demo.plant.SetPositions(plant_context, q)
+        if tag in detect_markers(demo.camera.get_input_port().Eval(camera_context).data, robot.K, ids=[tag]).poses:
+            seen.append(q)
+            if len(seen) == kin.targets:
+                return np.array(seen)
+    return np.array((seen + list(candidates))[:kin.targets])
 
 
 def _push_now(robot: DemoRobot, demo: RobotDemo, config: RobotDemoConfig, context) -> Push:
@@ -501,14 +524,17 @@ def pd_only_waypoint_tracking(robot: DemoRobot, config: RobotDemoConfig, waypoin
             "pd_only_waypoints_rmse_per_joint_rad": np.sqrt((error ** 2).mean(axis=0)).tolist()}
 
 
-def _monitoring(logs: dict, push: Push, hold_start: float, observer_thresholds, settle: float = 1.0) -> dict:
-    """Detection of the push by the monitor's collision flag (logged every 8 ms): first
+def _monitoring(logs: dict, push: Push, hold_start: float, observer_thresholds, period: float,
+                settle: float = 1.0) -> dict:
+    """Detection of the push by the monitor's collision flag (logged every monitor `period`
+    [s]; the log at t holds the update at t − period, as Drake publishes before the
+    discrete updates at t, so each sample is timed at its update): first
     flagged time in the window and delay [s], the fraction of the window's updates
     flagged (held_fraction; current_held_fraction: FC's flag alone), false positives
     outside it (flagged stretches, not counting `settle` [s] after it ends), joints
     flagged in the window; the largest |s_j| / σ_CD,j and |r_j / K_eq,j| / σ_MO,j
     (`observer_thresholds` (n,) [A]) in the window and outside it."""
-    time_s = logs["collision"].sample_times()
+    time_s = logs["collision"].sample_times() - period
     flag = logs["collision"].data()[0] > 0.5
     valid = logs["valid"].data()[0] > 0.5
     running = time_s > time_s[0]                                # the first log precedes the first update

@@ -20,7 +20,9 @@ a = a_j(x) ∈ {0, 1}:
     S = Σ_w − Σ_w Φ̃ᵀ C Φ̃ Σ_w,   B = Σ_w Φ̃ᵀ C_{:,R},
 
 precomputed in O(N² (F + |R|)); a sample needs the full regressor row φ_j and O(F² +
-F |R| + |R|²). SP's variance (R = all samples) is O(N²) a sample and is not offered here.
+F |R| + |R|²). The regressor rows Φ^d at a sample are the compiled pass's torques of the
+unit parameter rows (Φ^d e_k is column k), not the regressor's Drake evaluation. SP's
+variance (R = all samples) is O(N²) a sample and is not offered here.
 
 The mean's RBF sums are precomputed for every joint at once (`_RBFStack`): about a
 centre c, ‖(x − x_n)/ℓ_j‖² = (x − c)²ᵀ ℓ_j⁻² + ‖(x_n − c)/ℓ_j‖² − 2 (x − c)ᵀ (x_n − c)/ℓ_j²,
@@ -207,6 +209,7 @@ class StepPredictor:
         weights = np.stack([j.weights for j in self._joints])                   # (n, P + 3 [+ c])
         self._gated = isinstance(estimator, FCGCurrentEstimator)
         self._torque = ChainInverseDynamics(estimator.regressor, weights[:, :P])
+        self._columns = ChainInverseDynamics(estimator.regressor, np.eye(P)) if with_variance else None
         self._scale, self._offset = estimator.scale_, estimator.offset_
         self._friction = np.ascontiguousarray(weights[:, P:P + F])               # (n, 3)
         self._sigma_v, self._control = 0.0, np.zeros((self.num_joints, 0))
@@ -238,13 +241,17 @@ class StepPredictor:
         self._rbf.add_to(mean, x[:self._np_width])
         return mean * self._scale + self._offset
 
+    def _regressor_rows(self, signals: MonitorSignals) -> np.ndarray:
+        """Φ^d (N, n, P) at each sample: the unit rows' torques of the compiled pass, transposed."""
+        return np.stack([self._columns(q, qd, qdd).T.copy() for q, qd, qdd in zip(signals.q, signals.qd, signals.qdd)])
+
     def variance(self, signals: MonitorSignals, phi: np.ndarray | None = None) -> np.ndarray:
         """The latent posterior variance of every joint's current (N, n) [A²] at N samples;
         phi: their regressor rows (N, n, P), evaluated here when None."""
         if not self.with_variance:
             raise ValueError("this StepPredictor was built without variances: pass with_variance=True")
         signals.check_joints(self.num_joints, "StepPredictor")
-        phi = self.estimator.regressor_rows(signals) if phi is None else phi
+        phi = self._regressor_rows(signals) if phi is None else phi
         x_np = self.estimator.np_inputs(signals)
         variance = np.empty((signals.num_samples, self.num_joints))
         linear = self.estimator.linear_features(signals, phi)

@@ -15,6 +15,14 @@ a limit of the controller). `solve_from_starts` runs it from the start and from 
 configurations of the recorded samples whose poses lie nearest the target
 (`nearest_samples`), and keeps the lowest e_p: the data the model was learned from are
 initial guesses to hand.
+
+A learned model is off by its error at the target (the camera's noise in its training
+poses, mostly along the viewing ray): the iteration converges on the model, not on the
+arm. With camera feedback the controller corrects the model by what the camera
+measures: once the arm rests, the offset b = p_meas − p̂(q) (`measured_offset`) at the
+configuration q it rests at is taken as the model's local error, and the iteration goes on
+towards p* − b, so that it ends where the camera sees the target reached (to the camera's
+own error there).
 """
 
 from __future__ import annotations
@@ -36,7 +44,10 @@ class ControllerConfig:
     (None: the gradient step (2.24)); tolerance: stop when e_p is below it [m, rad];
     min_step: stop when ν has been halved below it; max_iterations: of `solve_joint_positions`;
     starts: how many of the model's training samples nearest a new target (`nearest_samples`)
-    the controller block may start from, beside the present q (`best_start`; 0: from q)."""
+    the controller block may start from, beside the present q (`best_start`; 0: from q);
+    rest_tolerance: with camera feedback (the block given a marker), the arm counts as at
+    rest when no joint has moved more than this between two updates [rad or m], and the
+    camera's pose then corrects the model (module docstring)."""
 
     step: float = 0.05
     damping: float | None = None
@@ -44,6 +55,7 @@ class ControllerConfig:
     min_step: float = 1e-6
     max_iterations: int = 500
     starts: int = 0
+    rest_tolerance: float = 2e-4
 
 
 def pose_vector_of(X) -> np.ndarray:
@@ -71,6 +83,12 @@ def pose_residual(fk, q: np.ndarray, p_target: np.ndarray) -> np.ndarray:
         pose = fk.pose_vector(torch.as_tensor(q, dtype=DEFAULT_DTYPE)[None])[0].numpy()
     difference = np.asarray(p_target, dtype=np.float64) - pose
     return np.concatenate([difference[:3], np.remainder(difference[3:] + np.pi, 2 * np.pi) - np.pi])
+
+
+def measured_offset(fk, q: np.ndarray, X_measured) -> np.ndarray:
+    """b = p_meas − p̂(q) (6,) [m, rad]: the camera's pose X_measured (4, 4) of the modelled
+    marker at q (J,) against the model's, angle differences wrapped to [−π, π)."""
+    return pose_residual(fk, q, pose_vector_of(X_measured))
 
 
 def least_squares_step(fk, q: np.ndarray, p_target: np.ndarray, damping: float, max_change: float) -> np.ndarray:

@@ -15,8 +15,13 @@ tag's poses were over 13 mm off (up to 19 cm, nearly all along the viewing ray).
 tag's border is checked (`border_is_intact`): just inside every side of the black square
 the image must be dark and just outside it (on the white border) bright; a tag that fails
 is dropped. On 150 rendered UR10 views this removed 94 % of the wrist tag's poses more than
-10 mm off and 8 % of the others. Dropped tags are listed, with the reason, in
-MarkerObservations.rejected. The marker frame is OpenCV's tag frame: origin at the tag
+10 mm off and 8 % of the others. A tag seen obliquely gives a poor depth: on 400 rendered
+Panda views (752×564 px, 12 cm tags at about 2 m) the position error was 4 mm RMS for
+tags within 45° of facing the camera, 7 mm at 45–55° and 22–50 mm beyond 55°, where the
+estimated angle (between the tag's normal and the ray to it) agreed with the true one;
+so a tag whose estimated normal lies more than MAX_VIEW_ANGLE off the ray is dropped
+("oblique"). Dropped tags are listed, with the reason, in MarkerObservations.rejected.
+The marker frame is OpenCV's tag frame: origin at the tag
 centre, x right, y up, z out of the tag.
 """
 
@@ -35,6 +40,7 @@ FALLBACK_REFINEMENT = cv2.aruco.CORNER_REFINE_SUBPIX
 PNP_METHOD = cv2.SOLVEPNP_IPPE_SQUARE
 AMBIGUITY_RATIO = 3.0              # second IPPE pose's reprojection error over the best's, below it and
 AMBIGUITY_ANGLE = np.deg2rad(15.0) # the two rotations this far apart [rad]: the tag is dropped
+MAX_VIEW_ANGLE = np.deg2rad(55.0)  # a tag's estimated normal this far off the camera ray [rad]: dropped
 INSIDE, OUTSIDE = 0.94, 1.12       # where the border check samples, in half-sides of the black square
 BORDER_SAMPLES = 21                # samples along each side, inside and outside
 
@@ -44,7 +50,7 @@ class MarkerObservations:
     """What the camera saw at `time` [s]: tag id → pose X_CM (4, 4) in the camera frame [m]
     and its RMS reprojection error [px]. A tag that was not seen is absent; one that was
     detected but whose pose is not valid is absent from `poses` and in `rejected` (tag id →
-    the reason: "ambiguous" or "border")."""
+    the reason: "ambiguous", "border" or "oblique")."""
 
     time: float
     poses: dict = field(default_factory=dict)                  # read-only by convention
@@ -135,6 +141,12 @@ def _angle_between(rvec_1, rvec_2) -> float:
     return float(np.arccos(np.clip((np.trace(relative) - 1) / 2, -1.0, 1.0)))
 
 
+def view_angle(X_CM: np.ndarray) -> float:
+    """The angle [rad] between a tag's normal (z of X_CM (4, 4)) and the camera ray to its centre."""
+    ray = X_CM[:3, 3] / np.linalg.norm(X_CM[:3, 3])
+    return float(np.arccos(np.clip(abs(X_CM[:3, 2] @ ray), 0.0, 1.0)))
+
+
 def border_is_intact(grey: np.ndarray, corners: np.ndarray) -> bool:
     """Whether the black square's edge lies where `corners` (4, 2) [px] put it in the grey image.
 
@@ -160,7 +172,7 @@ def border_is_intact(grey: np.ndarray, corners: np.ndarray) -> bool:
 def detect_markers(image: np.ndarray, K: np.ndarray, time: float = 0.0, tag_size: float = TAG_SIZE,
                    ids=None) -> MarkerObservations:
     """The MarkerObservations of an image: every tag found (only `ids` when given) with its pose,
-    unless its pose is ambiguous or its border is not intact (then it is `rejected`)."""
+    unless its pose is ambiguous or oblique or its border is not intact (then it is `rejected`)."""
     grey = grey_image(image)
     poses, errors, rejected = {}, {}, {}
     for tag, corners in detect_corners(grey, ids).items():
@@ -170,6 +182,9 @@ def detect_markers(image: np.ndarray, K: np.ndarray, time: float = 0.0, tag_size
         X, error = marker_pose(corners, K, tag_size)
         if X is None:
             rejected[tag] = "ambiguous"
+            continue
+        if view_angle(X) > MAX_VIEW_ANGLE:
+            rejected[tag] = "oblique"
             continue
         poses[tag], errors[tag] = X, error
     return MarkerObservations.of(time, poses, errors, rejected)
