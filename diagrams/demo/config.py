@@ -59,13 +59,17 @@ class RobotDemoConfig:
     scale on the last 30 % (a short stretch without the kinematic controller's motions,
     which the posterior variance widens the threshold for: fixed, 9 false positives in the
     quick demo, variance 4; at threshold_margin 1.5 the UR10 and the Stanford arm's wrist
-    still flagged 2–3 in 35 s of way-points, at 2.0 the UR10 2), or "fixed": σ_CD =
+    still flagged 2–3 in 35 s of way-points, at 2.0 the UR10 2; at a 4 ms monitor period, 2.5
+    let the Stanford arm's and the UR10's joint 2 reach 1.05 σ_CD once on the way-points),
+    or "fixed": σ_CD =
     threshold_margin × the largest error there (at 1.25 its start flagged false positives);
     current_noise_std [A] on the measured current;
     fk_test_samples: held-out configurations for the FK error; control_period [s] of the
-    feed-forward, monitor_period [s] (at 2 ms instead of 8 the pushes were flagged sooner,
-    the Acrobot's after 29 ms instead of 39, but the Stanford arm and the UR10 each flagged
-    one false positive: the thresholds are set on samples 8 ms apart); reference_bandwidth
+    feed-forward, monitor_period [s], also the period of the logs and of the training data,
+    so that the thresholds are set on samples as far apart as the monitor's (at 2 ms on
+    thresholds set on 8-ms samples the Stanford arm and the UR10 each flagged one false
+    positive; a push is flagged a few ms after its torque breaks a joint's static friction
+    loose, so the period adds up to one period to the delay); reference_bandwidth
     ω [rad/s] of the filter;
     switch_rest [s] at the last way-point before the references go to the kinematic
     controller, whose q_des starts from q: the filter and the arm settle there first (else
@@ -103,10 +107,10 @@ class RobotDemoConfig:
     rest_range: list[float] = field(default_factory=lambda: [0.3, 1.5])
     sigma_v: float = 0.01
     threshold_mode: str = "variance"
-    threshold_margin: float = 2.5
+    threshold_margin: float = 3.0
     current_noise_std: float = 0.02
     control_period: float = 1.0 / 512
-    monitor_period: float = 0.008
+    monitor_period: float = 0.004
     reference_bandwidth: float = 6.0
     switch_rest: float = 1.0
     push_force: float | None = None
@@ -169,9 +173,10 @@ def _check_config(config: RobotDemoConfig) -> None:
 
 
 def joint_control_config(spec, config: RobotDemoConfig) -> RobotDiagramConfig:
-    """The robot of `spec` under PD (its gains, ki = 0) with drives and friction, 1 ms step."""
+    """The robot of `spec` under PD (its gains, ki = 0) with drives and friction, 1 ms step,
+    logged every monitor period."""
     return robot_config(spec, friction=True, ki=[0.0] * len(spec.actuated_joints),
-                        time_step=config.kinematics.time_step, seed=config.seed)
+                        time_step=config.kinematics.time_step, log_period=config.monitor_period, seed=config.seed)
 
 
 
