@@ -65,8 +65,8 @@ class RobotDemoConfig:
     threshold_margin × the largest error there (at 1.25 its start flagged false positives);
     current_noise_std [A] on the measured current;
     fk_test_samples: held-out configurations for the FK error; control_period [s] of the
-    feed-forward, monitor_period [s], also the period of the logs and of the training data,
-    so that the thresholds are set on samples as far apart as the monitor's (at 2 ms on
+    feed-forward, monitor_period [s], also the period of the monitor's training data, so
+    that its thresholds are set on samples as far apart as its updates (at 2 ms on
     thresholds set on 8-ms samples the Stanford arm and the UR10 each flagged one false
     positive; a push is flagged a few ms after its torque breaks a joint's static friction
     loose, so the period adds up to one period to the delay); reference_bandwidth
@@ -173,10 +173,14 @@ def _check_config(config: RobotDemoConfig) -> None:
 
 
 def joint_control_config(spec, config: RobotDemoConfig) -> RobotDiagramConfig:
-    """The robot of `spec` under PD (its gains, ki = 0) with drives and friction, 1 ms step,
-    logged every monitor period."""
+    """The robot of `spec` under PD (its gains, ki = 0) with drives and friction, 1 ms step."""
     return robot_config(spec, friction=True, ki=[0.0] * len(spec.actuated_joints),
-                        time_step=config.kinematics.time_step, log_period=config.monitor_period, seed=config.seed)
+                        time_step=config.kinematics.time_step, seed=config.seed)
+
+
+def monitor_control_config(spec, config: RobotDemoConfig) -> RobotDiagramConfig:
+    """`joint_control_config` logged every monitor period: the data the monitor's thresholds are set on."""
+    return replace(joint_control_config(spec, config), log_period=config.monitor_period)
 
 
 

@@ -113,7 +113,8 @@ __all__ = ["RobotDemoConfig", "RobotDemoModels", "RobotDemo", "DemoRobot", "QUIC
 
 @dataclass
 class RobotDemo:
-    """A built demo: the Diagram and its parts. loggers (every monitor period): "state" [q; q̇] (2n),
+    """A built demo: the Diagram and its parts. loggers (every 8 ms; the monitor's every
+    monitor period): "state" [q; q̇] (2n),
     "reference" [q_r, q̇_r, q̈_r] (3n), "measured_current" (n) [A], the monitor's
     "monitoring_signal", "threshold", "collision" (the held flag), "current_collision"
     (FC's alone), "observer_residual", "contact_joints", "valid", the feed-forward's
@@ -567,7 +568,7 @@ def _monitoring(logs: dict, push: Push, hold_start: float, observer_thresholds, 
 
 
 def _reaction(logs: dict, push: Push, resume_s: float, config: RobotDemoConfig, rest_speed: float = 0.01) -> dict:
-    """The reaction on the push (logged every monitor period): when the reflex began [s] and its
+    """The reaction on the push (logged every 8 ms): when the reflex began [s] and its
     delay after the push's start [ms] (switched: it began during the push), whether it
     acted before the push, when the task came back [s] (after the `resume`
     command at resume_s), the largest |q − q_hold| per joint while the reflex acted during

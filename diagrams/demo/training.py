@@ -26,7 +26,12 @@ import torch
 
 from robogp.diagrams.collision_scenario import simulate_with_pushes
 from robogp.diagrams.datasets import generate_dataset
-from robogp.diagrams.demo.config import RobotDemoConfig, filtered_trajectory, joint_control_config
+from robogp.diagrams.demo.config import (
+    RobotDemoConfig,
+    filtered_trajectory,
+    joint_control_config,
+    monitor_control_config,
+)
 from robogp.diagrams.demo.setup import DemoRobot, demo_plant
 from robogp.diagrams.kinematics_camera import RenderedRobot
 from robogp.diagrams.robot_diagram import RobotDiagramConfig
@@ -107,7 +112,7 @@ def train_robot_demo_models(robot: DemoRobot, config: RobotDemoConfig,
     reaching = filtered_trajectory(waypoints_with_rests(robot, config, config.seed + 200), config)
     block = GPInverseDynamicsFeedforward(gip, config.control_period)
     monitor_data, _ = simulate_with_pushes(reaching, [], reaching.duration,
-                                           config=joint_control_config(robot.spec, config),
+                                           config=monitor_control_config(robot.spec, config),
                                            current_noise_std=config.current_noise_std, seed=config.seed + 200,
                                            feedforward=block, robot=robot.spec)
     clock["monitor_data_s"] = time.perf_counter() - start
@@ -233,7 +238,7 @@ def demo_observer(robot: DemoRobot, config: RobotDemoConfig) -> MomentumObserver
 def _fit_observer(robot: DemoRobot, config: RobotDemoConfig, data) -> Thresholds:
     """σ_MO: the observer's largest |r / K_eq| on the collision-free `data`, taken at the
     monitor's period, × config.observer_margin."""
-    stride = max(1, int(round(config.monitor_period / joint_control_config(robot.spec, config).log_period)))
+    stride = max(1, int(round(config.monitor_period / monitor_control_config(robot.spec, config).log_period)))
     residual = demo_observer(robot, config).run(data.q[::stride], data.qd[::stride], data.motor_current[::stride])
     rule = fixed_thresholds(residual, np.zeros_like(residual))
     return replace(rule, values=config.observer_margin * rule.values)
