@@ -44,11 +44,11 @@ class GPKinematicController(LeafSystem):
 
     Camera feedback (marker_ids given: the ids of the markers in the order of the model's
     structure; without them marker_observations may stay unconnected): marker_observations
-    are the camera's MarkerObservations; whenever the arm
-    rests (no joint moved more than config.rest_tolerance since the last update) and the
-    camera saw the modelled marker since then, the offset b = p_meas − p̂(q) replaces the
-    last one and the iteration heads for p* − b with ν = config.step (e_p is then against
-    p* − b); a new target starts with b = 0.
+    are the camera's MarkerObservations; whenever the arm rests (no joint moved more than
+    config.rest_tolerance since the last update) and the camera saw the modelled marker
+    since then, the offset b = p_meas − p̂(q), q at the frame's time (interpolated between
+    the two updates), replaces the last one and the iteration heads for p* − b with
+    ν = config.step (e_p is then against p* − b); a new target starts with b = 0.
     """
 
     def __init__(self, num_joints: int, period: float, config: ControllerConfig | None = None, marker_ids=None):
@@ -104,15 +104,18 @@ class GPKinematicController(LeafSystem):
         discrete_state.get_mutable_vector(self._offset).SetFromVector(offset)
 
     def _measured_offset(self, context, model, q_now: np.ndarray) -> np.ndarray | None:
-        """b at q_now when the arm rests and the camera saw the modelled marker since the
-        last update; else None."""
+        """b at the camera's frame when the arm rests and the camera saw the modelled
+        marker since the last update, q at the frame's time interpolated between the last
+        update's and q_now; else None."""
         if self._ids is None:
             return None
         q_last = context.get_discrete_state(self._last_q).CopyToVector()
+        time_last = context.get_discrete_state(self._last_time).GetAtIndex(0)
         observations = self._observations.Eval(context)
         marker = self._ids[model.structure.marker_sequence[-1]]
         if (not np.isfinite(q_last).all() or np.abs(q_now - q_last).max() > self._config.rest_tolerance
                 or not hasattr(observations, "poses") or marker not in observations.poses
-                or observations.time < context.get_discrete_state(self._last_time).GetAtIndex(0)):
+                or observations.time < time_last):
             return None
-        return measured_offset(model, q_now, observations.poses[marker])
+        share = min((observations.time - time_last) / max(context.get_time() - time_last, 1e-12), 1.0)
+        return measured_offset(model, q_last + share * (q_now - q_last), observations.poses[marker])

@@ -47,9 +47,9 @@ class ControllerConfig:
     the controller block may start from, beside the present q (`best_start`; 0: from q);
     rest_tolerance: with camera feedback (the block given a marker), the arm counts as at
     rest when no joint has moved more than this between two updates [rad or m], and the
-    camera's pose then corrects the model (module docstring); the camera's frame falls
-    between the updates, so this bounds how far the q it is paired with may be off (1 mrad:
-    about 1 mm a metre of reach)."""
+    camera's pose then corrects the model (module docstring); the camera's frame is paired
+    with q interpolated between the two updates (5 mrad an update: the camera's tag often
+    flickers out as the arm settles, so the offset is taken while it still creeps)."""
 
     step: float = 0.05
     damping: float | None = None
@@ -57,7 +57,7 @@ class ControllerConfig:
     min_step: float = 1e-6
     max_iterations: int = 500
     starts: int = 0
-    rest_tolerance: float = 1e-3
+    rest_tolerance: float = 5e-3
 
 
 def pose_vector_of(X) -> np.ndarray:
