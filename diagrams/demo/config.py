@@ -29,11 +29,11 @@ QUICK_KINEMATICS = KinematicsLoopConfig(waypoints=30, max_joint_speed=1.5, camer
                                         camera_width=640, camera_height=480, camera_period=0.0625,
                                         identify_period=40.0, xi_o=0.08, fk_samples=300,
                                         controller_period=0.1, step=0.1, damping=0.05, starts=8, targets=2,
-                                        settle_time=4.0)
+                                        settle_time=4.0, camera_feedback=True)
 FULL_KINEMATICS = KinematicsLoopConfig(waypoints=100, max_joint_speed=1.0, camera="rendered",
                                        camera_width=960, camera_height=720, camera_period=0.0625,
                                        identify_period=40.0, xi_o=0.08, fk_samples=100, step=0.05, damping=0.05,
-                                       starts=8, targets=5, settle_time=5.0)
+                                       starts=8, targets=5, settle_time=5.0, camera_feedback=True)
 # Training sizes (None fields of RobotDemoConfig): quick | full. Quick monitor_waypoints 16: on 6 the
 # FC model met the least-squares controller's reaching outside what it had seen (the UR10's joint 4 at
 # 1.04 σ_CD); on 12 the Panda's joint 6 came to 1.01 σ_CD on the demo's way-points.
@@ -59,13 +59,17 @@ class RobotDemoConfig:
     scale on the last 30 % (a short stretch without the kinematic controller's motions,
     which the posterior variance widens the threshold for: fixed, 9 false positives in the
     quick demo, variance 4; at threshold_margin 1.5 the UR10 and the Stanford arm's wrist
-    still flagged 2–3 in 35 s of way-points, at 2.0 the UR10 2), or "fixed": σ_CD =
+    still flagged 2–3 in 35 s of way-points, at 2.0 the UR10 2; at a 4 ms monitor period, 2.5
+    let the Stanford arm's and the UR10's joint 2 reach 1.05 σ_CD once on the way-points),
+    or "fixed": σ_CD =
     threshold_margin × the largest error there (at 1.25 its start flagged false positives);
     current_noise_std [A] on the measured current;
     fk_test_samples: held-out configurations for the FK error; control_period [s] of the
-    feed-forward, monitor_period [s] (at 2 ms instead of 8 the pushes were flagged sooner,
-    the Acrobot's after 29 ms instead of 39, but the Stanford arm and the UR10 each flagged
-    one false positive: the thresholds are set on samples 8 ms apart); reference_bandwidth
+    feed-forward, monitor_period [s], also the period of the monitor's training data, so
+    that its thresholds are set on samples as far apart as its updates (at 2 ms on
+    thresholds set on 8-ms samples the Stanford arm and the UR10 each flagged one false
+    positive; a push is flagged a few ms after its torque breaks a joint's static friction
+    loose, so the period adds up to one period to the delay); reference_bandwidth
     ω [rad/s] of the filter;
     switch_rest [s] at the last way-point before the references go to the kinematic
     controller, whose q_des starts from q: the filter and the arm settle there first (else
@@ -103,10 +107,10 @@ class RobotDemoConfig:
     rest_range: list[float] = field(default_factory=lambda: [0.3, 1.5])
     sigma_v: float = 0.01
     threshold_mode: str = "variance"
-    threshold_margin: float = 2.5
+    threshold_margin: float = 3.0
     current_noise_std: float = 0.02
     control_period: float = 1.0 / 512
-    monitor_period: float = 0.008
+    monitor_period: float = 0.004
     reference_bandwidth: float = 6.0
     switch_rest: float = 1.0
     push_force: float | None = None
@@ -172,6 +176,11 @@ def joint_control_config(spec: RobotSpec, config: RobotDemoConfig) -> RobotDiagr
     """The robot of `spec` under PD (its gains, ki = 0) with drives and friction, 1 ms step."""
     return robot_config(spec, friction=True, ki=[0.0] * len(spec.actuated_joints),
                         time_step=config.kinematics.time_step, seed=config.seed)
+
+
+def monitor_control_config(spec: RobotSpec, config: RobotDemoConfig) -> RobotDiagramConfig:
+    """`joint_control_config` logged every monitor period: the data the monitor's thresholds are set on."""
+    return replace(joint_control_config(spec, config), log_period=config.monitor_period)
 
 
 

@@ -15,6 +15,14 @@ a limit of the controller). `solve_from_starts` runs it from the start and from 
 configurations of the recorded samples whose poses lie nearest the target
 (`nearest_samples`), and keeps the lowest e_p: the data the model was learned from are
 initial guesses to hand.
+
+A learned model is off by its error at the target (the camera's noise in its training
+poses, mostly along the viewing ray): the iteration converges on the model, not on the
+arm. With camera feedback the controller corrects the model by what the camera
+measures: once the arm rests, the offset b = p_meas − p̂(q) (`measured_offset`) at the
+configuration q it rests at is taken as the model's local error, and the iteration goes on
+towards p* − b, so that it ends where the camera sees the target reached (to the camera's
+own error there).
 """
 
 from __future__ import annotations
@@ -41,7 +49,12 @@ class ControllerConfig:
     (None: the gradient step (2.24)); tolerance: stop when e_p is below it [m, rad];
     min_step: stop when ν has been halved below it; max_iterations: of `solve_joint_positions`;
     starts: how many of the model's training samples nearest a new target (`nearest_samples`)
-    the controller block may start from, beside the present q (`best_start`; 0: from q)."""
+    the controller block may start from, beside the present q (`best_start`; 0: from q);
+    rest_tolerance: with camera feedback (the block given a marker), the arm counts as at
+    rest when no joint has moved more than this between two updates [rad or m], and the
+    camera's pose then corrects the model (module docstring); the camera's frame is paired
+    with q interpolated between the two updates (5 mrad an update: the camera's tag often
+    flickers out as the arm settles, so the offset is taken while it still creeps)."""
 
     step: float = 0.05
     damping: float | None = None
@@ -49,6 +62,7 @@ class ControllerConfig:
     min_step: float = 1e-6
     max_iterations: int = 500
     starts: int = 0
+    rest_tolerance: float = 5e-3
 
 
 def pose_vector_of(X: ArrayLike) -> np.ndarray:
@@ -76,6 +90,12 @@ def pose_residual(fk: GPForwardKinematics, q: np.ndarray, p_target: np.ndarray) 
         pose = fk.pose_vector(torch.as_tensor(q, dtype=DEFAULT_DTYPE)[None])[0].numpy()
     difference = np.asarray(p_target, dtype=np.float64) - pose
     return np.concatenate([difference[:3], np.remainder(difference[3:] + np.pi, 2 * np.pi) - np.pi])
+
+
+def measured_offset(fk: GPForwardKinematics, q: np.ndarray, X_measured: np.ndarray) -> np.ndarray:
+    """b = p_meas − p̂(q) (6,) [m, rad]: the camera's pose X_measured (4, 4) of the modelled
+    marker at q (J,) against the model's, angle differences wrapped to [−π, π)."""
+    return pose_residual(fk, q, pose_vector_of(X_measured))
 
 
 def least_squares_step(fk: GPForwardKinematics, q: np.ndarray, p_target: np.ndarray, damping: float,
