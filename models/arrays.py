@@ -8,6 +8,7 @@ from __future__ import annotations
 from contextlib import contextmanager
 from typing import Any, Iterator
 
+import numba
 import numpy as np
 import torch
 from threadpoolctl import threadpool_limits
@@ -91,3 +92,13 @@ def stratified_subset(mask, size: int | None) -> np.ndarray:
     half = min(inside.size, max(int(size) // 2, int(size) - outside.size))
     return np.sort(np.concatenate([inside[even_subset(inside.size, half)] if half else inside[:0],
                                    outside[even_subset(outside.size, int(size) - half)]]))
+
+
+@numba.njit(cache=True)
+def all_finite(values: np.ndarray) -> bool:
+    """Whether every entry of a 1-d float array is finite (no NaN or inf): a compiled loop,
+    cheaper than numpy's reductions at a control step's sizes."""
+    for value in values:
+        if not np.isfinite(value):
+            return False
+    return True

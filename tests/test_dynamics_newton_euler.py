@@ -32,3 +32,39 @@ def test_parameters_of_the_wrong_width_are_refused():
     regressor = RigidBodyRegressor(ur10_urdf_text(markers=False))
     with pytest.raises(ValueError, match="60 inertial parameters"):
         ChainInverseDynamics(regressor, np.zeros((2, 59)))
+
+
+@pytest.mark.parametrize("text", [ur10_urdf_text(markers=False), scara_urdf_text(SCARA_NOMINAL)],
+                         ids=["ur10", "scara"])
+def test_the_momentum_terms_and_gravity_equal_drakes_mass_matrix_bias_and_gravity(text):
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+
+    from robogp.models.collision.reaction import GravityCompensation
+    from robogp.models.dynamics.newton_euler import ChainMomentumTerms
+
+    regressor = RigidBodyRegressor(text)
+    plant = MultibodyPlant(0.0)
+    (instance,) = Parser(plant).AddModelsFromString(text, "urdf")
+    plant.WeldFrames(plant.world_frame(), plant.get_body(plant.GetBodyIndices(instance)[0]).body_frame())
+    plant.Finalize()
+    context = plant.CreateDefaultContext()
+
+    def mass(q):
+        plant.SetPositions(context, q)
+        return plant.CalcMassMatrix(context)
+
+    step = 1e-6
+    terms, gravity = ChainMomentumTerms(regressor, regressor.nominal_parameters, step), GravityCompensation(text)
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        q, qd = 1.5 * rng.normal(size=(2, regressor.num_joints))
+        plant.SetPositionsAndVelocities(context, np.concatenate([q, qd]))
+        bias, weight = plant.CalcBiasTerm(context), -plant.CalcGravityGeneralizedForces(context)
+        reference = np.stack([mass(q) @ qd, (mass(q + step * qd) - mass(q - step * qd)) @ qd / (2 * step),
+                              bias, weight])
+        scale = np.abs(reference).max(axis=1, keepdims=True)
+        # Ṁ q̇ by the difference: both sides' rounding (1e-16 |M q̇|) over the step 1e-6
+        tolerance = np.array([[1e-13], [2e-9], [1e-13], [1e-13]]) * scale
+        assert (np.abs(terms(q, qd) - reference) <= tolerance).all()
+        assert np.allclose(gravity(q), weight, rtol=0, atol=1e-13 * scale[3, 0])

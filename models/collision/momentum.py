@@ -14,11 +14,13 @@ central difference of M along q̇. The residual is reported as a current, r / K_
 
 from __future__ import annotations
 
+import numba
 import numpy as np
-from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import MultibodyPlant
 
+from robogp.models.arrays import all_finite
 from robogp.models.drives import DriveParameters
+from robogp.models.dynamics.newton_euler import ChainMomentumTerms
+from robogp.models.dynamics.regressor import RigidBodyRegressor
 
 DIRECTION_STEP = 1e-6        # s: the step along q̇ of the central difference of M
 
@@ -29,65 +31,55 @@ class MomentumObserver:
 
     gain K_O [1/s]; period: sample period [s]. `reset(q, qd)` starts it; `step(q, qd,
     current)` (n,) [rad, rad/s, A] returns r / K_eq (n,) [A]. The same steps on a state
-    held outside (a block's): `initial_state`, `advance`, `residual_current`.
+    held outside (a block's): `initial_state`, `advance`, `residual_current`. The model's
+    terms come from the compiled Newton–Euler chain at the file's inertias
+    (`ChainMomentumTerms`), one call a sample, no Drake call.
     """
 
     def __init__(self, urdf_text: str, drive: DriveParameters, gain: float = 25.0,
                  period: float = 0.008):
         if not (gain > 0 and period > 0):
             raise ValueError(f"gain and period: expected > 0, got {gain} 1/s and {period} s")
-        plant = MultibodyPlant(0.0)
-        (instance,) = Parser(plant).AddModelsFromString(urdf_text, "urdf")
-        weld_base(plant, instance)
-        plant.Finalize()
-        if plant.num_velocities() != drive.num_joints:
-            raise ValueError(f"drive: expected {plant.num_velocities()} joints like the robot, "
+        regressor = RigidBodyRegressor(urdf_text)
+        if regressor.num_joints != drive.num_joints:
+            raise ValueError(f"drive: expected {regressor.num_joints} joints like the robot, "
                              f"got {drive.num_joints}")
-        self._plant, self._context = plant, plant.CreateDefaultContext()
+        self._terms = ChainMomentumTerms(regressor, regressor.nominal_parameters, DIRECTION_STEP)
         self.drive, self.gain, self.period = drive, float(gain), float(period)
         self.num_joints = drive.num_joints
+        self._reflected, self._damping = drive.reflected_inertia, drive.joint_damping
+        self._k_eq = drive.current_to_torque
         self._state = None
-
-    def _mass(self, q) -> np.ndarray:
-        self._plant.SetPositions(self._context, q)
-        return self._plant.CalcMassMatrix(self._context) + np.diag(self.drive.reflected_inertia)
 
     def momentum(self, q, qd) -> np.ndarray:
         """p = M_eq(q) q̇ [N·m·s]."""
-        return self._mass(q) @ qd
-
-    def _drift(self, q, qd) -> np.ndarray:
-        """Cᵀ q̇ − g − B_eq q̇ [N·m]."""
-        step = DIRECTION_STEP
-        m_dot_qd = (self._mass(q + step * qd) - self._mass(q - step * qd)) @ qd / (2 * step)
-        self._plant.SetPositionsAndVelocities(self._context, np.concatenate([q, qd]))
-        coriolis = self._plant.CalcBiasTerm(self._context)
-        gravity = self._plant.CalcGravityGeneralizedForces(self._context)    # = −g
-        return m_dot_qd - coriolis + gravity - self.drive.joint_damping * qd
+        q, qd = self._check(q, "q"), self._check(qd, "qd")
+        return self._terms(q, qd)[0] + self._reflected * qd
 
     def initial_state(self, q, qd) -> np.ndarray:
         """The state [p(0), ∫, r, ṗ_model] (4n,) at the sample (q, q̇): p(0) = p(q, q̇), a
         zero integral and residual, and no model rate yet (NaN)."""
-        q, qd = self._check(q, "q"), self._check(qd, "qd")
         n = self.num_joints
         return np.concatenate([self.momentum(q, qd), np.zeros(2 * n), np.full(n, np.nan)])
 
     def advance(self, state, q, qd, current) -> np.ndarray:
         """The state (4n,) after the sample (q, q̇, i): the integral runs to this sample with
         the previous sample's terms (what acted since), then r = K_O (p − p(0) − ∫), and
-        the model rate ṗ = K_eq i + Cᵀ q̇ − g − B_eq q̇ is kept for the next sample."""
+        the model rate ṗ = K_eq i + Cᵀ q̇ − g − B_eq q̇ (Cᵀ q̇ = Ṁ q̇ − C q̇) is kept for the
+        next sample."""
         q, qd, current = self._check(q, "q"), self._check(qd, "qd"), self._check(current, "current")
-        p0, integral, residual, rate = np.asarray(state, dtype=np.float64).reshape(4, self.num_joints)
-        if np.isfinite(rate).all():
-            integral = integral + self.period * (rate + residual)
-            residual = self.gain * (self.momentum(q, qd) - p0 - integral)
-        rate = self.drive.current_to_torque * current + self._drift(q, qd)
-        return np.concatenate([p0, integral, residual, rate])
+        state = np.asarray(state, dtype=np.float64)
+        if state.shape != (4 * self.num_joints,):
+            raise ValueError(f"state: expected {4 * self.num_joints} values [p(0), ∫, r, ṗ], got shape {state.shape}")
+        out = np.empty_like(state)
+        advance_state(state, self._terms(q, qd), qd, current, self._k_eq, self._reflected, self._damping,
+                      self.gain, self.period, out)
+        return out
 
     def residual_current(self, state) -> np.ndarray:
         """r / K_eq (n,) [A] of a state (4n,)."""
         n = self.num_joints
-        return np.asarray(state)[2 * n:3 * n] / self.drive.current_to_torque
+        return np.asarray(state)[2 * n:3 * n] / self._k_eq
 
     def reset(self, q, qd) -> None:
         """Starts at the sample (q, q̇) (`initial_state`)."""
@@ -108,14 +100,23 @@ class MomentumObserver:
 
     def _check(self, value, name: str) -> np.ndarray:
         array = np.asarray(value, dtype=np.float64)
-        if array.shape != (self.num_joints,) or not np.isfinite(array).all():
+        if array.shape != (self.num_joints,) or not all_finite(array):
             raise ValueError(f"{name}: expected {self.num_joints} finite values, got {value!r}")
         return array
 
 
-def weld_base(plant: MultibodyPlant, instance) -> None:
-    """Welds the first body of model `instance` to the world, unless a joint of the model
-    (a file's own base weld) already has the world as its parent."""
-    world = plant.world_body().index()
-    if not any(plant.get_joint(j).parent_body().index() == world for j in plant.GetJointIndices(instance)):
-        plant.WeldFrames(plant.world_frame(), plant.get_body(plant.GetBodyIndices(instance)[0]).body_frame())
+@numba.njit(cache=True)
+def advance_state(state, terms, qd, current, k_eq, reflected, damping, gain, period, out):
+    """out (4n,) = `MomentumObserver.advance` of state (4n,) given the sample's terms
+    [M q̇, Ṁ q̇, C q̇, g] (4, n), q̇ and i (n,)."""
+    n = qd.shape[0]
+    started = True
+    for j in range(n):
+        started = started and np.isfinite(state[3 * n + j])
+    for j in range(n):
+        p0, integral, residual, rate = state[j], state[n + j], state[2 * n + j], state[3 * n + j]
+        if started:
+            integral = integral + period * (rate + residual)
+            residual = gain * (terms[0, j] + reflected[j] * qd[j] - p0 - integral)
+        out[j], out[n + j], out[2 * n + j] = p0, integral, residual
+        out[3 * n + j] = k_eq[j] * current[j] + terms[1, j] - terms[2, j] - terms[3, j] - damping[j] * qd[j]

@@ -17,10 +17,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import MultibodyPlant
 
-from robogp.models.collision.momentum import weld_base
+from robogp.models.arrays import all_finite
+from robogp.models.dynamics.newton_euler import ChainInverseDynamics
+from robogp.models.dynamics.regressor import RigidBodyRegressor
 
 REFLEXES = ("hold", "yield")
 
@@ -72,22 +72,20 @@ def compliant_hold(kp, kd, stiffness_scale: float = 0.05, damping_scale: float =
 
 class GravityCompensation:
     """g(q) (n,) [N·m], the joint torque that balances gravity, of the robot in
-    `urdf_text` (first body welded to the world, unless the file welds its base)."""
+    `urdf_text` (first body welded to the world, unless the file welds its base), by the
+    compiled Newton–Euler chain at the file's inertias (`ChainInverseDynamics` at q̇ = q̈ = 0)."""
 
     def __init__(self, urdf_text: str):
-        plant = MultibodyPlant(0.0)
-        (instance,) = Parser(plant).AddModelsFromString(urdf_text, "urdf")
-        weld_base(plant, instance)
-        plant.Finalize()
-        self._plant, self._context = plant, plant.CreateDefaultContext()
-        self.num_joints = plant.num_positions()
+        regressor = RigidBodyRegressor(urdf_text)
+        self._dynamics = ChainInverseDynamics(regressor, regressor.nominal_parameters)
+        self.num_joints = regressor.num_joints
+        self._still = np.zeros(self.num_joints)
 
     def __call__(self, q) -> np.ndarray:
         q = np.asarray(q, dtype=np.float64)
-        if q.shape != (self.num_joints,) or not np.isfinite(q).all():
+        if q.shape != (self.num_joints,) or not all_finite(q):
             raise ValueError(f"q: expected {self.num_joints} finite joint positions, got {q!r}")
-        self._plant.SetPositions(self._context, q)
-        return -self._plant.CalcGravityGeneralizedForces(self._context)
+        return self._dynamics(q, self._still, self._still)[0].copy()
 
 
 def _gains(value, name: str) -> np.ndarray:

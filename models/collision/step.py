@@ -109,8 +109,10 @@ def _np_part(extra, X):
 
 class _RBFStack:
     """The RBF terms of the mean of every joint, over the union U of the samples R_j:
-    X_U − c (|U|, d) once, and for joint j the positions of R_j in U with
-    ‖(X_Rj − c)/ℓ_j‖² and λ_j α_Rj beside, stacked joint after joint."""
+    (X_U − c)ᵀ (d, |U|) once, and for joint j the positions of R_j in U with
+    ‖(X_Rj − c)/ℓ_j‖² and λ_j α_Rj beside, stacked joint after joint. A sample's cross
+    terms (X_U − c)(ℓ_j⁻² (x − c)) of the joints whose gate is open are one matrix
+    product (BLAS) over U."""
 
     def __init__(self, joints: list[_JointPosterior]):
         self.joints = [j for j, joint in enumerate(joints) if joint.rbf_columns]
@@ -123,8 +125,9 @@ class _RBFStack:
         points = [part.rbf_inputs for part in parts]                              # X_Rj (|R_j|, d)
         self.centre = np.concatenate(points).mean(axis=0) if sum(map(len, points)) else np.zeros(len(self.columns))
         union, positions = np.unique(np.concatenate([part.rbf_rows for part in parts]), return_inverse=True)
-        self.inputs = np.zeros((union.size, len(self.columns)))                  # X_U − c
-        self.inputs[positions] = np.concatenate(points) - self.centre
+        inputs = np.zeros((union.size, len(self.columns)))                       # X_U − c
+        inputs[positions] = np.concatenate(points) - self.centre
+        self.inputs = np.ascontiguousarray(inputs.T)                             # (d, |U|)
         self.members = positions.astype(np.int64)
         self.inverse_squares = np.stack([part.lengthscales ** -2.0 for part in parts])  # (J, d)
         self.norms = np.concatenate([(((x - self.centre) / p.lengthscales) ** 2).sum(axis=1)
@@ -136,48 +139,65 @@ class _RBFStack:
         self.gate_limits = np.array([np.inf if p.gate is None else p.gate.sigma_v for p in parts])
         self._starts = np.zeros(len(parts) + 1, dtype=np.int64)
         self._scaled = np.zeros((len(parts), len(self.columns)))
+        self._own = np.zeros(len(parts))
+        self._open = np.zeros(len(parts), dtype=np.int64)
+        self._products = np.zeros(len(parts) * union.size)
         self._exponents = np.zeros(self.bounds[-1])
 
     def add_to(self, mean: np.ndarray, x_np: np.ndarray) -> None:
         """Adds Σ_n λ_j α_jn k(x̃, x̃_n) to mean (n,) for one sample's inputs x_np (d,)."""
         if not self.joints:
             return
-        last = rbf_exponents(self._exponents, self._starts, self._scaled, x_np, self.centre, self.inverse_squares,
-                             self.inputs, self.members, self.norms, self.bounds, self.gate_columns,
-                             self.gate_limits)
+        count = rbf_open(self._scaled, self._own, self._open, x_np, self.centre, self.inverse_squares,
+                         self.gate_columns, self.gate_limits)
+        if count == 0:
+            return
+        products = self._products[:count * self.inputs.shape[1]].reshape(count, self.inputs.shape[1])
+        np.matmul(self._scaled[:count], self.inputs, out=products)
+        last = rbf_exponents(self._exponents, self._starts, products, self._own, self._open[:count],
+                             self.members, self.norms, self.bounds)
         np.exp(self._exponents[:last], out=self._exponents[:last])                # numpy's SIMD exp
         rbf_add(mean, self._exponents, self._starts, self.weights, self.bounds, self.joint_index)
 
 
 @numba.njit(cache=True, fastmath=True)
-def rbf_exponents(exponents, starts, scaled, x, centre, inverse_squares, inputs, members, norms, bounds,
-                  gate_columns, gate_limits):
-    """−½ max(‖u‖²_k + norms_r − 2 (X_U − c)_r · (ℓ_k⁻² u), 0), u = x − c and ‖u‖²_k =
-    ℓ_k⁻² · u², for the rows r = bounds[k] … bounds[k + 1] of each stacked joint k whose gate
-    is open (|x[gate_columns[k]]| < gate_limits[k], or no gate: column −1), packed: joint k's
-    at exponents[starts[k] …], starts[k + 1] = starts[k] when its gate is shut; returns
-    the count written."""
-    width = centre.shape[0]
-    last = 0
-    for k in range(bounds.shape[0] - 1):
+def rbf_open(scaled, own, opened, x, centre, inverse_squares, gate_columns, gate_limits):
+    """Packs, for each stacked joint k whose gate is open (|x[gate_columns[k]]| <
+    gate_limits[k], or no gate: column −1), in order: opened[i] = k, scaled[i] = ℓ_k⁻² u and
+    own[i] = ℓ_k⁻² · u², u = x − c; returns how many are open."""
+    count = 0
+    for k in range(gate_columns.shape[0]):
         column = gate_columns[k]
-        starts[k] = last
-        starts[k + 1] = last
         if not (column < 0 or abs(x[column]) < gate_limits[k]):
             continue
-        own = 0.0
-        for i in range(width):
+        total = 0.0
+        for i in range(centre.shape[0]):
             u = x[i] - centre[i]
-            scaled[k, i] = inverse_squares[k, i] * u
-            own += scaled[k, i] * u
-        for r in range(bounds[k], bounds[k + 1]):
-            row = members[r]
-            dot = 0.0
-            for i in range(width):
-                dot += inputs[row, i] * scaled[k, i]
-            exponents[last + r - bounds[k]] = -0.5 * max(own + norms[r] - 2.0 * dot, 0.0)
-        last += bounds[k + 1] - bounds[k]
-        starts[k + 1] = last
+            scaled[count, i] = inverse_squares[k, i] * u
+            total += scaled[count, i] * u
+        own[count], opened[count] = total, k
+        count += 1
+    return count
+
+
+@numba.njit(cache=True, fastmath=True)
+def rbf_exponents(exponents, starts, products, own, opened, members, norms, bounds):
+    """−½ max(own_i + norms_r − 2 products[i, members_r], 0) for the rows r = bounds[k] …
+    bounds[k + 1] of each open joint k = opened[i] (`rbf_open`; products (count, |U|) the
+    cross terms), packed: joint k's at exponents[starts[k] …], starts[k + 1] = starts[k]
+    when its gate is shut; returns the count written."""
+    last = 0
+    i = 0
+    for k in range(bounds.shape[0] - 1):
+        starts[k] = last
+        if i < opened.shape[0] and opened[i] == k:
+            cross, base = products[i], own[i]
+            first = bounds[k]
+            for r in range(first, bounds[k + 1]):
+                exponents[last + r - first] = -0.5 * max(base + norms[r] - 2.0 * cross[members[r]], 0.0)
+            last += bounds[k + 1] - first
+            i += 1
+    starts[bounds.shape[0] - 1] = last
     return last
 
 

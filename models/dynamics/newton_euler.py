@@ -232,3 +232,41 @@ def _body_wrench(theta, omega, velocity, alpha, accel, moment, force):
     g0, g1, g2 = _cross(w0, w1, w2, p0, p1, p2)
     moment[0], moment[1], moment[2] = n0 + c0 + d0, n1 + c1 + d1, n2 + c2 + d2
     force[0], force[1], force[2] = f0 + g0, f1 + g1, f2 + g2
+
+
+class ChainMomentumTerms:
+    """The terms of a momentum observer of the chain of `regressor` with inertial
+    `parameters` (P,): at one sample (q, q̇) (n,), [M q̇, Ṁ q̇, C q̇, g] (4, n) [N·m·s, N·m,
+    N·m, N·m] — M q̇ and C q̇ by passes without gravity at (q, 0, q̇) and (q, q̇, 0), Ṁ q̇ the
+    central difference (M(q + h q̇) − M(q − h q̇)) q̇ / 2h at step h [s], g at (q, 0, 0) —
+    five Newton–Euler passes in one compiled call."""
+
+    def __init__(self, regressor: RigidBodyRegressor, parameters, step: float):
+        self._dynamics = ChainInverseDynamics(regressor, np.asarray(parameters, dtype=np.float64).reshape(1, -1))
+        self.num_joints, self.step = self._dynamics.num_joints, float(step)
+        self._terms = np.zeros((4, self.num_joints))
+
+    def __call__(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """[M q̇, Ṁ q̇, C q̇, g] (4, n) at q, q̇ (n,) float64: a buffer that the next call overwrites."""
+        chain = self._dynamics
+        momentum_terms(*chain._chain, chain._theta, q, qd, self.step, chain._rotations, chain._work,
+                       chain._torque, self._terms)
+        return self._terms
+
+
+@numba.njit(cache=True)
+def momentum_terms(parents, kinds, axes, R_PF, p_PF, R_MB, p_MB, gravity, theta, q, qd, step, rotations,
+                   work, torque, out):
+    """out (4, n) = [M q̇, Ṁ q̇, C q̇, g] (`ChainMomentumTerms`) of parameter row 0 of theta."""
+    chain = (parents, kinds, axes, R_PF, p_PF, R_MB, p_MB)
+    zeros, still = np.zeros(q.shape[0]), np.zeros(3)
+    chain_torques(*chain, still, theta, q, zeros, qd, rotations, work, torque)
+    out[0] = torque[0]
+    chain_torques(*chain, still, theta, q + step * qd, zeros, qd, rotations, work, torque)
+    out[1] = torque[0]
+    chain_torques(*chain, still, theta, q - step * qd, zeros, qd, rotations, work, torque)
+    out[1] = (out[1] - torque[0]) / (2.0 * step)
+    chain_torques(*chain, still, theta, q, qd, zeros, rotations, work, torque)
+    out[2] = torque[0]
+    chain_torques(*chain, gravity, theta, q, zeros, zeros, rotations, work, torque)
+    out[3] = torque[0]
