@@ -155,10 +155,11 @@ def controller_steps(models: dict) -> dict[str, Callable[[int], object]]:
     x_monitor = models["signals"].augmented()
     desired = np.hstack([data.q + data.position_error, data.qd + data.velocity_error])     # [q_d, q̇_d]
     qdd, current = data.qdd, data.motor_current
-    errors = np.hstack([data.position_error, data.velocity_error])
-    gains = np.concatenate([UR10_SPEC.kp, UR10_SPEC.kd])
+    position_error, velocity_error = data.position_error, data.velocity_error
+    kp, kd = np.asarray(UR10_SPEC.kp, dtype=np.float64), np.asarray(UR10_SPEC.kd, dtype=np.float64)
     k_eq, limit = UR10_DRIVE.current_to_torque, UR10_DRIVE.current_limit
     n = gip.num_joints
+    feedback, command, lowest = np.empty(n), np.empty(n), -limit          # the controller's buffers
 
     reflex, gravity, held = models["reflex"], models["gravity"], models["held_monitor"]
     state = [None]                                           # the held monitor's, step to step
@@ -179,10 +180,13 @@ def controller_steps(models: dict) -> dict[str, Callable[[int], object]]:
 
     def controller(k):
         t = k % count
-        tau = gip.predict_torque(desired[t], qdd[t]) + (gains * errors[t]).reshape(2, n).sum(axis=0)
+        tau = gip.predict_torque(desired[t], qdd[t])
+        tau += np.multiply(kp, position_error[t], out=feedback)
+        tau += np.multiply(kd, velocity_error[t], out=feedback)
         out, state[0] = held(state[0], x_monitor[t], current[t])
         hold = reflex.torque(gravity(data.q[t]), data.q[t], data.qd[t], desired[t, :n])
-        return np.clip((hold if out.collision else tau) / k_eq, -limit, limit)
+        np.divide(hold if out.collision else tau, k_eq, out=command)
+        return np.maximum(np.minimum(command, limit, out=command), lowest, out=command)
 
     return {"gip_predict": feedforward, "monitor": monitor_step, "held_monitor": held_step,
             "reaction": reaction, "controller": controller}

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from robogp.models.arrays import all_finite
 from robogp.models.collision.detection import Thresholds
 from robogp.models.collision.momentum import MomentumObserver
 from robogp.models.collision.signals import MonitorSignals
@@ -56,12 +57,12 @@ class CurrentMonitor:
         [q, q̇, q̈, e_q, ė_q, i_c] (6n,) — and its measured current (n,) [A]."""
         n = self.num_joints
         x = sample.augmented() if isinstance(sample, MonitorSignals) else np.asarray(sample, dtype=np.float64)
-        if x.shape not in ((6 * n,), (1, 6 * n)) or not np.isfinite(x).all():
+        if x.shape not in ((6 * n,), (1, 6 * n)) or not all_finite(x.reshape(-1)):
             raise ValueError(f"sample: expected one sample of {6 * n} finite values "
                              f"[q, qd, qdd, e_q, ė_q, i_c], got shape {x.shape}")
         x = x.reshape(-1)
         current = np.asarray(current, dtype=np.float64).reshape(-1)
-        if current.shape != (n,) or not np.isfinite(current).all():
+        if current.shape != (n,) or not all_finite(current):
             raise ValueError(f"current: expected {n} finite values [A], got {current}")
         estimate = self.predictor.mean_at(x)
         variance = (self.predictor.variance(MonitorSignals.from_vector(x, n))[0]

@@ -191,11 +191,12 @@ def rbf_exponents(exponents, starts, products, own, opened, members, norms, boun
     for k in range(bounds.shape[0] - 1):
         starts[k] = last
         if i < opened.shape[0] and opened[i] == k:
-            cross, base = products[i], own[i]
-            first = bounds[k]
-            for r in range(first, bounds[k + 1]):
-                exponents[last + r - first] = -0.5 * max(base + norms[r] - 2.0 * cross[members[r]], 0.0)
-            last += bounds[k + 1] - first
+            cross, base, count = products[i], own[i], bounds[k + 1] - bounds[k]
+            rows, row_norms = members[bounds[k]:bounds[k + 1]], norms[bounds[k]:bounds[k + 1]]
+            values = exponents[last:last + count]
+            for r in range(count):
+                values[r] = -0.5 * max(base + row_norms[r] - 2.0 * cross[rows[r]], 0.0)
+            last += count
             i += 1
     starts[bounds.shape[0] - 1] = last
     return last
@@ -207,9 +208,11 @@ def rbf_add(mean, kernels, starts, weights, bounds, joints):
     kernels `rbf_exponents` packed (at starts[k] … starts[k + 1])."""
     for k in range(joints.shape[0]):
         if starts[k + 1] > starts[k]:
+            values = kernels[starts[k]:starts[k + 1]]
+            scales = weights[bounds[k]:bounds[k] + values.shape[0]]
             total = 0.0
-            for r in range(starts[k + 1] - starts[k]):
-                total += kernels[starts[k] + r] * weights[bounds[k] + r]
+            for r in range(values.shape[0]):
+                total += values[r] * scales[r]
             mean[joints[k]] += total
 
 
@@ -256,7 +259,9 @@ class StepPredictor:
         parametric_mean(mean, x, self._friction, self._deadband, torque, self._gated, self._sigma_v,
                         self._control, self._control_blocks)
         self._rbf.add_to(mean, x[:self._np_width])
-        return mean * self._scale + self._offset
+        mean *= self._scale
+        mean += self._offset
+        return mean
 
     def variance(self, signals: MonitorSignals, phi: np.ndarray | None = None) -> np.ndarray:
         """The latent posterior variance of every joint's current (N, n) [A²] at N samples;
