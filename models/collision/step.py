@@ -39,6 +39,8 @@ from robogp.models.collision.signals import SIGNAL_NAMES, MonitorSignals
 from robogp.models.dynamics.newton_euler import ChainInverseDynamics
 from robogp.models.kernels import RBF, Linear, Sum, VerticalRescaling
 
+SMALLEST_EXPONENT = float(np.log(np.finfo(np.float64).tiny))    # exp of less is subnormal
+
 
 class _JointPosterior:
     """What one joint's GP needs at a sample, split into its parametric and RBF parts."""
@@ -185,7 +187,9 @@ def rbf_exponents(exponents, starts, products, own, opened, members, norms, boun
     """−½ max(own_i + norms_r − 2 products[i, members_r], 0) for the rows r = bounds[k] …
     bounds[k + 1] of each open joint k = opened[i] (`rbf_open`; products (count, |U|) the
     cross terms), packed: joint k's at exponents[starts[k] …], starts[k + 1] = starts[k]
-    when its gate is shut; returns the count written."""
+    when its gate is shut; returns the count written. An exponent below SMALLEST_EXPONENT
+    is written −∞: its kernel, under the smallest normal float (2.2e-308), is flushed to
+    0 (subnormal floats slow every operation on them a hundredfold)."""
     last = 0
     i = 0
     for k in range(bounds.shape[0] - 1):
@@ -195,7 +199,8 @@ def rbf_exponents(exponents, starts, products, own, opened, members, norms, boun
             rows, row_norms = members[bounds[k]:bounds[k + 1]], norms[bounds[k]:bounds[k + 1]]
             values = exponents[last:last + count]
             for r in range(count):
-                values[r] = -0.5 * max(base + row_norms[r] - 2.0 * cross[rows[r]], 0.0)
+                value = -0.5 * max(base + row_norms[r] - 2.0 * cross[rows[r]], 0.0)
+                values[r] = value if value >= SMALLEST_EXPONENT else -np.inf
             last += count
             i += 1
     starts[bounds.shape[0] - 1] = last
