@@ -280,7 +280,7 @@ def mcpilco_tasks(h: dict) -> list[Row]:
     rows = []
     for stem in stems:
         seeds, successes = h[f"{stem}_seeds"], h[f"{stem}_successes"]
-        first = fmt(h[f"{stem}_trials_to_success_median"])
+        first = f"{h[f'{stem}_trials_to_success_median']:g}"
         rows += [row(f"{stem}: seeds whose last trial succeeds ({successes} of {seeds}; first success at "
                      f"trial {first}, median)", successes / seeds, "%",
                      at_least=TASK_SUCCESS_GOALS.get(stem, TASK_SUCCESS_GOAL_DEFAULT), headline=True),
