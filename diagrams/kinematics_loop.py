@@ -59,6 +59,7 @@ class KinematicsLoopConfig:
     samples nearest a target the controller may start from; targets: random target poses,
     settle_time [s] each; camera_feedback: the controller corrects its model by the camera's
     pose of the marker whenever the arm rests (`GPKinematicController` with marker ids);
+    max_view_angle [rad]: the rendered camera drops tags seen more obliquely (`detect_markers`);
     kp [1/s²], kd [1/s]: the inverse-dynamics joint controller's gains; time_step [s] of
     the plant.
     """
@@ -83,6 +84,7 @@ class KinematicsLoopConfig:
     targets: int = 5
     settle_time: float = 6.0
     camera_feedback: bool = False
+    max_view_angle: float = 1.5707963267948966
     kp: float = 100.0
     kd: float = 20.0
     time_step: float = 1e-3
@@ -183,7 +185,8 @@ def _add_camera(builder: DiagramBuilder, plant: MultibodyPlant, scene_graph: Sce
     sensor = add_rgbd_sensor(builder, scene_graph, X_WC, config.camera_width, config.camera_height)
     K = camera_matrix(config.camera_width, config.camera_height, sensor.default_color_render_camera()
                       .core().intrinsics().fov_y())
-    camera = builder.AddSystem(MarkerCamera(K, config.camera_period, ids=marker_ids))
+    camera = builder.AddSystem(MarkerCamera(K, config.camera_period, ids=marker_ids,
+                                              max_view_angle=config.max_view_angle))
     builder.Connect(sensor.color_image_output_port(), camera.get_input_port())
     return camera
 

@@ -34,13 +34,14 @@ class MarkerCamera(LeafSystem):
     black square's side [m]. Discrete: detects every `period` seconds.
     """
 
-    def __init__(self, K: ArrayLike, period: float, ids: Iterable[int] | None = None, tag_size: float = TAG_SIZE):
+    def __init__(self, K: ArrayLike, period: float, ids: Iterable[int] | None = None, tag_size: float = TAG_SIZE,
+                 max_view_angle: float = np.pi / 2):
         super().__init__()
         K = np.asarray(K, dtype=np.float64)
         if K.shape != (3, 3) or not period > 0:
             raise ValueError(f"K, period: expected intrinsics (3, 3) and a positive period [s], "
                              f"got {K.shape}, {period!r}")
-        self._K, self._tag_size = K, float(tag_size)
+        self._K, self._tag_size, self._max_view_angle = K, float(tag_size), float(max_view_angle)
         self._ids = None if ids is None else tuple(int(i) for i in ids)
         self._image = self.DeclareAbstractInputPort("color_image", AbstractValue.Make(ImageRgba8U()))
         self._observations = self.DeclareAbstractState(AbstractValue.Make(MarkerObservations(-1.0)))
@@ -49,5 +50,6 @@ class MarkerCamera(LeafSystem):
 
     def _update(self, context: Context, state: State) -> None:
         rgba = self._image.Eval(context).data
-        observations = detect_markers(rgba, self._K, context.get_time(), self._tag_size, self._ids)
+        observations = detect_markers(rgba, self._K, context.get_time(), self._tag_size, self._ids,
+                                      self._max_view_angle)
         state.get_mutable_abstract_state(self._observations).set_value(observations)

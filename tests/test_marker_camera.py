@@ -22,7 +22,7 @@ from pydrake.systems.sensors import CameraInfo, ImageRgba8U, RgbdSensor
 from scipy.spatial.transform import Rotation
 
 from robogp.models.kinematics.markers import (
-    MAX_VIEW_ANGLE,
+    OBLIQUE_VIEW_ANGLE,
     MarkerObservations,
     camera_matrix,
     detect_markers,
@@ -173,9 +173,10 @@ def _tag_image(tilt: float, tag: int = 3, width: int = 960, height: int = 720) -
 
 
 def test_a_tag_seen_obliquely_is_rejected_and_a_facing_one_is_not():
-    for tilt, reported in ((np.deg2rad(30.0), True), (MAX_VIEW_ANGLE + np.deg2rad(10.0), False)):
+    for tilt, reported in ((np.deg2rad(30.0), True), (OBLIQUE_VIEW_ANGLE + np.deg2rad(10.0), False)):
         image, K = _tag_image(tilt)
-        observations = detect_markers(image, K, ids=[3])
+        assert 3 in detect_markers(image, K, ids=[3]).poses          # by default every facing tag is kept
+        observations = detect_markers(image, K, ids=[3], max_view_angle=OBLIQUE_VIEW_ANGLE)
         assert (3 in observations.poses) == reported, (np.rad2deg(tilt), observations.rejected)
         if reported:
             assert abs(view_angle(observations.poses[3]) - tilt) < np.deg2rad(3.0)

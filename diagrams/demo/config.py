@@ -20,6 +20,7 @@ from robogp.diagrams.robot_diagram import RobotDiagramConfig, RobotSpec
 from robogp.diagrams.robots import robot_config
 from robogp.models.collision.detection import THRESHOLD_MODES
 from robogp.models.collision.reaction import REFLEXES
+from robogp.models.kinematics.markers import OBLIQUE_VIEW_ANGLE
 from robogp.models.trajectories import JointTrajectory
 
 # At 640 × 480 px the true triplets' orientation residuals f_r (2.19) stay below about
@@ -29,11 +30,13 @@ QUICK_KINEMATICS = KinematicsLoopConfig(waypoints=30, max_joint_speed=1.5, camer
                                         camera_width=640, camera_height=480, camera_period=0.0625,
                                         identify_period=40.0, xi_o=0.08, fk_samples=300,
                                         controller_period=0.1, step=0.1, damping=0.05, starts=8, targets=2,
-                                        settle_time=4.0, camera_feedback=True)
+                                        settle_time=4.0, camera_feedback=True,
+                                        max_view_angle=float(OBLIQUE_VIEW_ANGLE))
 FULL_KINEMATICS = KinematicsLoopConfig(waypoints=100, max_joint_speed=1.0, camera="rendered",
                                        camera_width=960, camera_height=720, camera_period=0.0625,
                                        identify_period=40.0, xi_o=0.08, fk_samples=100, step=0.05, damping=0.05,
-                                       starts=8, targets=5, settle_time=5.0, camera_feedback=True)
+                                       starts=8, targets=5, settle_time=5.0, camera_feedback=True,
+                                       max_view_angle=float(OBLIQUE_VIEW_ANGLE))
 # Training sizes (None fields of RobotDemoConfig): quick | full. Quick monitor_waypoints 16: on 6 the
 # FC model met the least-squares controller's reaching outside what it had seen (the UR10's joint 4 at
 # 1.04 σ_CD); on 12 the Panda's joint 6 came to 1.01 σ_CD on the demo's way-points.

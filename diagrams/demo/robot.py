@@ -466,7 +466,8 @@ def seen_targets(robot: DemoRobot, demo: RobotDemo, config: RobotDemoConfig, mar
     seen = []
     for q in candidates:
         demo.plant.SetPositions(plant_context, q)
-        if tag in detect_markers(demo.camera.get_input_port().Eval(camera_context).data, robot.K, ids=[tag]).poses:
+        if tag in detect_markers(demo.camera.get_input_port().Eval(camera_context).data, robot.K, ids=[tag],
+                                 max_view_angle=kin.max_view_angle).poses:
             seen.append(q)
             if len(seen) == kin.targets:
                 return np.array(seen)

@@ -19,10 +19,13 @@ is dropped. On 150 rendered UR10 views this removed 94 % of the wrist tag's pose
 Panda views (752×564 px, 12 cm tags at about 2 m) the position error was 4 mm RMS for
 tags within 45° of facing the camera, 7 mm at 45–55° and 22–50 mm beyond 55°, where the
 estimated angle (between the tag's normal and the ray to it) agreed with the true one;
-so a tag whose estimated normal lies more than MAX_VIEW_ANGLE off the ray is dropped
-("oblique"). Dropped tags are listed, with the reason, in MarkerObservations.rejected.
-The marker frame is OpenCV's tag frame: origin at the tag
-centre, x right, y up, z out of the tag.
+so a loop that steers by the camera's poses may drop every tag whose estimated normal lies
+more than `max_view_angle` off the ray ("oblique"; the demo's camera feedback uses
+OBLIQUE_VIEW_ANGLE). By default every tag is kept: dropping them takes from the structure
+identifier views of the wrist joints' motion (on the UR10's 640×480 rendered recording it
+identifies the structure from 150 frames with them, and not from 200, 300, 400 or 600
+without). Dropped tags are listed, with the reason, in MarkerObservations.rejected. The
+marker frame is OpenCV's tag frame: origin at the tag centre, x right, y up, z out of the tag.
 """
 
 from __future__ import annotations
@@ -41,7 +44,7 @@ FALLBACK_REFINEMENT = cv2.aruco.CORNER_REFINE_SUBPIX
 PNP_METHOD = cv2.SOLVEPNP_IPPE_SQUARE
 AMBIGUITY_RATIO = 3.0              # second IPPE pose's reprojection error over the best's, below it and
 AMBIGUITY_ANGLE = np.deg2rad(15.0) # the two rotations this far apart [rad]: the tag is dropped
-MAX_VIEW_ANGLE = np.deg2rad(55.0)  # a tag's estimated normal this far off the camera ray [rad]: dropped
+OBLIQUE_VIEW_ANGLE = np.deg2rad(55.0)  # the largest view angle a camera-feedback loop keeps [rad]
 INSIDE, OUTSIDE = 0.94, 1.12       # where the border check samples, in half-sides of the black square
 BORDER_SAMPLES = 21                # samples along each side, inside and outside
 
@@ -171,9 +174,10 @@ def border_is_intact(grey: np.ndarray, corners: np.ndarray) -> bool:
 
 
 def detect_markers(image: np.ndarray, K: np.ndarray, time: float = 0.0, tag_size: float = TAG_SIZE,
-                   ids: Sequence[int] | None = None) -> MarkerObservations:
+                   ids: Sequence[int] | None = None, max_view_angle: float = np.pi / 2) -> MarkerObservations:
     """The MarkerObservations of an image: every tag found (only `ids` when given) with its pose,
-    unless its pose is ambiguous or oblique or its border is not intact (then it is `rejected`)."""
+    unless its pose is ambiguous, its border is not intact or its estimated normal lies more
+    than `max_view_angle` [rad] off the camera ray (then it is `rejected`)."""
     grey = grey_image(image)
     poses, errors, rejected = {}, {}, {}
     for tag, corners in detect_corners(grey, ids).items():
@@ -184,7 +188,7 @@ def detect_markers(image: np.ndarray, K: np.ndarray, time: float = 0.0, tag_size
         if X is None:
             rejected[tag] = "ambiguous"
             continue
-        if view_angle(X) > MAX_VIEW_ANGLE:
+        if view_angle(X) > max_view_angle:
             rejected[tag] = "oblique"
             continue
         poses[tag], errors[tag] = X, error
