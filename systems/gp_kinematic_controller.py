@@ -89,11 +89,12 @@ class GPKinematicController(LeafSystem):
             return
         q = context.get_discrete_state(self._q_des).CopyToVector()
         offset = context.get_discrete_state(self._offset).CopyToVector()
-        target = pose_vector_of(self._target.Eval(context).GetAsMatrix4())
+        X_target = self._target.Eval(context).GetAsMatrix4()
+        target = pose_vector_of(X_target)
         if np.isnan(step) or not np.array_equal(target, context.get_discrete_state(self._last_target).CopyToVector()):
             q, step, offset = q_now, self._config.step, np.zeros(6)   # a new model or target: start afresh
             if self._config.starts:
-                q = best_start(model, q, self._target.Eval(context).GetAsMatrix4(), self._config.starts)
+                q = best_start(model, q, X_target, self._config.starts)
         else:
             measured = self._measured_offset(context, model, q_now)
             if measured is not None:
