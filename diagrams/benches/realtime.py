@@ -17,7 +17,10 @@ reaction's choice of torque, its reflex computed every step as the worst case). 
 floor is its multiply-adds (`GIPMean.multiply_adds`) at the rate of a 512 × 512 float64
 matrix product, timed between the blocks. The Drake blocks (GPInverseDynamicsFeedforward,
 the held CollisionMonitor, CollisionReaction reacting) are timed apart: their periodic
-update on a context whose inputs are fixed to each sample (the *_block keys).
+update on a context whose inputs are fixed to each sample (the *_block keys). The jitter
+probes time the same fixed arithmetic, on data in L1, `steps` times, as long as the GIP
+floor and as the controller's median step: their p99 / p50 is the spread the machine adds
+to any step of that length, which no code can remove (`jitter_probe_*` keys).
 """
 
 import gc
@@ -25,6 +28,7 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
+import numba
 import numpy as np
 from pydrake.systems.framework import Context, LeafSystem
 
@@ -150,6 +154,25 @@ def gemm_gflops(rounds: int, seed: int = 0) -> float:
     return 2 * 512 ** 3 / best
 
 
+@numba.njit(cache=True)
+def fixed_arithmetic(values: np.ndarray, rounds: int) -> float:
+    """rounds × values.size multiply-adds on `values` (kept in L1), the same every call."""
+    for _ in range(rounds):
+        for i in range(values.size):
+            values[i] = values[i] * 0.999 + 1e-3
+    return values[0]
+
+
+def jitter_probe(duration_us: float, count: int, values: int = 512) -> dict:
+    """The latency (`latency`) of `count` calls of `fixed_arithmetic` sized to last about
+    `duration_us` [µs] at its median."""
+    buffer = np.ones(values)
+    fixed_arithmetic(buffer, 1)
+    once = np.median(step_times(lambda _: fixed_arithmetic(buffer, 100), 200)) / 1e3 / 100    # µs a round
+    rounds = max(1, int(round(duration_us / once)))
+    return {**latency(step_times(lambda _: fixed_arithmetic(buffer, rounds), count)), "rounds": rounds}
+
+
 def controller_steps(models: dict) -> dict[str, Callable[[int], object]]:
     """One step a block and the whole 1 kHz controller, each reading recorded sample k mod T."""
     data, gip, monitor = models["data"], models["gip"], models["monitor"]
@@ -249,10 +272,12 @@ def run(options: BenchOptions) -> BenchReport:
         for name, (prepare, step) in block_steps(models).items():
             timings[name] = latency(step_times(step, cfg.steps, prepare=prepare))
             cpu[name] = latency(step_times(step, cfg.steps, time.thread_time_ns, prepare))
-    rate = max(gflops)
-    floor_us = 2e-3 * models["gip"]._mean.multiply_adds / rate                # µs at rate GFLOP/s
+        rate = max(gflops)
+        floor_us = 2e-3 * models["gip"]._mean.multiply_adds / rate            # µs at rate GFLOP/s
+        probe = {"floor": jitter_probe(floor_us, cfg.steps),
+                 "controller": jitter_probe(timings["controller"]["us_p50"], cfg.steps)}
     metrics = {"protocol_note": PROTOCOL_NOTE, "latency": timings, "thread_cpu": cpu, "gemm_gflops": gflops,
-               "gip_predict_floor_us": floor_us, "build_s": build_s,
+               "gip_predict_floor_us": floor_us, "jitter_probe": probe, "build_s": build_s,
                "samples": {"record": models["data"].num_samples,
                            "gip_posterior": int(models["gip"].gps_[0].X_.shape[0]),
                            "current_posterior": int(models["monitor"].predictor.estimator.gps_[0].X_.shape[0])}}
@@ -283,6 +308,9 @@ def headline(metrics: dict) -> dict:
             "gip_posterior_samples": metrics["samples"]["gip_posterior"],
             "current_posterior_samples": metrics["samples"]["current_posterior"]}
     head["gip_predict_p99_over_floor"] = head["gip_predict_us_p99"] / head["gip_predict_floor_us"]
+    for name, probe in metrics["jitter_probe"].items():
+        head[f"jitter_probe_{name}_us_p50"], head[f"jitter_probe_{name}_us_p99"] = probe["us_p50"], probe["us_p99"]
+        head[f"jitter_probe_{name}_p99_over_p50"] = probe["us_p99"] / probe["us_p50"]
     for block in ("gip_predict", "monitor", "held_monitor", "controller"):
         head[f"{block}_cpu_us_p99"] = metrics["thread_cpu"][block]["us_p99"]
     for block in ("feedforward_block", "monitor_block", "reaction_block"):

@@ -294,12 +294,16 @@ def realtime(h: dict) -> list[Row]:
                 h["gip_predict_us_p99"] / h["gip_predict_floor_us"], "x", at_most=1.3, headline=True),
             Row("GIP prediction p50 / p99", f"{fmt(h['gip_predict_us_p50'], 'µs')} / "
                 f"{fmt(h['gip_predict_us_p99'], 'µs')}"),
+            row("the machine's spread: fixed arithmetic as long as the floor, p99 / p50",
+                h["jitter_probe_floor_p99_over_p50"], "x"),
             row("monitor step p99", h["monitor_us_p99"], "µs", at_most=200.0, headline=True),
             row("reaction step p99", h["reaction_us_p99"], "µs"),
             row(f"demo controller step p99 ({h['steps']} steps)", h["controller_us_p99"], "µs",
                 at_most=500.0, headline=True),
             Row("demo controller step p50 / max", f"{fmt(h['controller_us_p50'], 'µs')} / "
-                f"{fmt(h['controller_us_max'], 'µs')}")]
+                f"{fmt(h['controller_us_max'], 'µs')}"),
+            row("the machine's spread: fixed arithmetic as long as the controller's p50, p99 / p50",
+                h["jitter_probe_controller_p99_over_p50"], "x")]
 
 
 SECTIONS: dict[str, tuple[str, Callable[[dict], list[Row]]]] = {
