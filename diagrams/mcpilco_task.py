@@ -61,8 +61,8 @@ class MCPilcoTask(LearnerSchedule):
     must hold for the last hold_time [s]; wraps (n): which positions are angles that wrap
     (empty: every revolute joint without position limits); policy_span (2n, empty:
     `default_policy_span`): half-widths of the box the policy's centres start in; the
-    learner's sizes and schedule (`LearnerSchedule`'s fields, flat in the file; patience
-    and plateau 0 or null = off); accuracy: of the error-controlled integrator of the plant.
+    learner's sizes and schedule (`LearnerSchedule`'s fields, flat in the file; patience,
+    plateau and restart_above 0 or null = off); accuracy: of the error-controlled integrator of the plant.
     """
 
     model: str = ""
@@ -98,7 +98,8 @@ class MCPilcoTask(LearnerSchedule):
             target=list(self.target), cost_lengthscales=list(self.cost_lengthscales),
             policy_span=list(self.policy_span), period=self.period,
             trial_duration=self.trial_duration, trials=self.trials,
-            **{**schedule, "patience": self.patience or None, "plateau": self.plateau or None}, seed=seed)
+            **{**schedule, "patience": self.patience or None, "plateau": self.plateau or None,
+               "restart_above": self.restart_above or None}, seed=seed)
 
 
 def shipped_task(name: str) -> Path:

@@ -34,10 +34,11 @@ class LearnerSchedule:
     [velocity units]; learning_rate and steps: Adam's for trial 1, then
     ×learning_rate_decay and +steps_increment each trial; dropout: probability of dropping
     each policy unit at the first step of each optimisation, falling linearly to 0 by its
-    last; check_every, patience, plateau: the monitoring of each optimisation
-    (`Monitoring`: the policy of the lowest Ĵ checked is kept, and it stops after
-    `patience` steps without a new lowest, or re-initialises a policy stuck above
-    `plateau` × the maximum Ĵ; None = off). Keyword-only.
+    last; check_every, patience, plateau, restart_above: the monitoring of each
+    optimisation (`Monitoring`: the policy of the lowest Ĵ checked is kept, and it stops
+    after `patience` steps without a new lowest, or re-initialises a policy stuck above
+    `plateau` × the maximum Ĵ, or starts a new run from a re-initialised policy when it
+    would stop above `restart_above` × the maximum; None = off). Keyword-only.
     """
 
     particles: int = 100
@@ -54,6 +55,7 @@ class LearnerSchedule:
     check_every: int = 20
     patience: int | None = 300
     plateau: float | None = 0.95
+    restart_above: float | None = None
 
 
 @dataclass
@@ -198,7 +200,8 @@ def learn_policy(config: MCPilcoConfig, trials: list[Trial], policy: RBFPolicy,
     generator = torch.Generator().manual_seed(trial_seed(config.seed, trial))
     log = optimise_policy(model, policy, config.rollout_setup(cost=cost), steps, learning_rate, generator,
                           config.dropout, progress,
-                          Monitoring(config.check_every, config.patience, config.plateau))
+                          Monitoring(config.check_every, config.patience, config.plateau,
+                                     config.restart_above))
     return model, log
 
 

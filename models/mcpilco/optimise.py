@@ -42,17 +42,24 @@ class Monitoring:
     have passed without a new lowest (None: never early). While the lowest Ĵ stays above
     `plateau` × its maximum (H + 1: every state at cost 1), no particle comes near
     upright and the gradient is all but nil: every `patience` steps the policy is
-    re-initialised instead, and the optimisation goes on with the steps left (None: never)."""
+    re-initialised instead, and the optimisation goes on with the steps left (None: never).
+    An optimisation that would stop with its lowest Ĵ still above `restart_above` × the
+    maximum found no policy worth keeping in the basin it started in: it starts a new run
+    from a re-initialised policy with the steps left, watched as above from its own lowest
+    (None: never); the lowest of every run is kept."""
 
     check_every: int = 20
     patience: int | None = 200
     plateau: float | None = 0.95
+    restart_above: float | None = None
 
 
 @dataclass
 class OptimisationLog:
     """Ĵ before each step, each step's wall and thread CPU times [s], the totals [s], policy
-    re-initialisations; the monitoring checks (step, Ĵ) and the step of the policy kept.
+    re-initialisations (resets: after a non-finite rollout; restarts: on the plateau; runs:
+    1 + the new runs of `Monitoring.restart_above`); the monitoring checks (step, Ĵ) and the
+    step of the policy kept.
     On a shared machine the CPU time is the step's own cost; the wall time adds waiting."""
 
     costs: list[float] = field(default_factory=list)
@@ -62,6 +69,7 @@ class OptimisationLog:
     total_cpu_seconds: float = 0.0
     resets: int = 0
     restarts: int = 0
+    runs: int = 1
     checks: list[tuple[int, float]] = field(default_factory=list)
     kept_step: int = 0
 
@@ -107,19 +115,23 @@ def optimise_policy(model: SpeedIntegrationModel, policy: RBFPolicy, setup: Roll
     log = OptimisationLog()
     optimiser = torch.optim.Adam(policy.parameters(), lr=learning_rate)
     check_seed = int(torch.randint(2 ** 62, (1,), generator=generator))
-    best = _Best(policy)
+    best = _Best(policy)                                      # of every run: the policy returned
+    run_best = best                                           # of the current run
     restarted = 0                                             # the step of the last restart
     start, cpu_start = time.perf_counter(), time.thread_time()
     for step in tqdm(range(steps), desc="policy", disable=not progress, leave=False):
         if step % monitoring.check_every == 0:
-            _check(model, policy, setup, check_seed, step, log, best)
-            action = _monitoring_action(step, best, restarted, setup, monitoring)
+            _check(model, policy, setup, check_seed, step, log, best, run_best)
+            action = _monitoring_action(step, best, run_best, restarted, setup, monitoring)
             if action == "stop":
                 break
-            if action == "restart":
+            if action != "go":
                 policy.reset_parameters(generator)
                 optimiser = torch.optim.Adam(policy.parameters(), lr=learning_rate)
-                restarted, log.restarts = step, log.restarts + 1
+                restarted = step
+                log.restarts += action == "restart"
+            if action == "new run":
+                run_best, log.runs = _Best(policy), log.runs + 1
         tic, cpu_tic = time.perf_counter(), time.thread_time()
         mask = dropout_mask(policy.units, annealed_dropout(dropout, step, steps), generator,
                             policy.weights.device)
@@ -138,7 +150,7 @@ def optimise_policy(model: SpeedIntegrationModel, policy: RBFPolicy, setup: Roll
         log.step_seconds.append(time.perf_counter() - tic)
         log.step_cpu_seconds.append(time.thread_time() - cpu_tic)
     else:
-        _check(model, policy, setup, check_seed, steps, log, best)
+        _check(model, policy, setup, check_seed, steps, log, best, run_best)
     if best.value < float("inf"):                             # else no check was finite
         policy.load_state_dict(best.state)
     log.kept_step = best.step
@@ -147,17 +159,20 @@ def optimise_policy(model: SpeedIntegrationModel, policy: RBFPolicy, setup: Roll
     return log
 
 
-def _monitoring_action(step: int, best: "_Best", restarted: int, setup: RolloutSetup,
+def _monitoring_action(step: int, best: "_Best", run_best: "_Best", restarted: int, setup: RolloutSetup,
                        monitoring: Monitoring) -> str:
-    """At a check: "restart" a policy still on the plateau `patience` steps after its
-    (re)start, "stop" after `patience` steps without a new lowest, else "go"."""
+    """At a check: "restart" a run still on the plateau `patience` steps after its
+    (re)start; after `patience` steps without a new lowest of the run, "new run" while the
+    lowest of every run is above `restart_above` × the maximum, else "stop"; else "go"."""
     if monitoring.patience is None:
         return "go"
-    on_plateau = monitoring.plateau is not None and best.value > monitoring.plateau * (setup.horizon + 1)
+    maximum = setup.horizon + 1
+    on_plateau = monitoring.plateau is not None and run_best.value > monitoring.plateau * maximum
     if on_plateau and step - restarted >= monitoring.patience:
         return "restart"
-    if step - max(best.step, restarted) >= monitoring.patience:
-        return "stop"
+    if step - max(run_best.step, restarted) >= monitoring.patience:
+        failed = monitoring.restart_above is not None and best.value > monitoring.restart_above * maximum
+        return "new run" if failed else "stop"
     return "go"
 
 
@@ -167,15 +182,20 @@ class _Best:
     def __init__(self, policy: RBFPolicy):
         self.value, self.step, self.state = float("inf"), 0, copy.deepcopy(policy.state_dict())
 
+    def offer(self, value: float, step: int, policy: RBFPolicy) -> None:
+        """Remembers the policy if `value` is the lowest (NaN never is)."""
+        if value < self.value:
+            self.value, self.step, self.state = value, step, copy.deepcopy(policy.state_dict())
+
 
 def _check(model: SpeedIntegrationModel, policy: RBFPolicy, setup: RolloutSetup, seed: int, step: int,
-           log: OptimisationLog, best: _Best) -> None:
-    """Ĵ without dropout on the fixed particles of `seed`; remembers the policy if lowest."""
+           log: OptimisationLog, *bests: _Best) -> None:
+    """Ĵ without dropout on the fixed particles of `seed`, offered to each of `bests`."""
     with torch.no_grad():
         value = estimate_cost(model, policy, setup, torch.Generator().manual_seed(seed)).item()
     log.checks.append((step, value))
-    if value < best.value:                                    # NaN never replaces the best
-        best.value, best.step, best.state = value, step, copy.deepcopy(policy.state_dict())
+    for best in {id(b): b for b in bests}.values():
+        best.offer(value, step, policy)
 
 
 def _finite_cost(model: SpeedIntegrationModel, policy: RBFPolicy, setup: RolloutSetup,

@@ -15,3 +15,4 @@ success_tolerance: [.inf, 0.17453292519943295, .inf, .inf]   # upright within 10
 hold_time: 1.0
 policy_span: [2.0, 1.0, 4.0, 10.0]   # q2 wraps: its entry is unused
 steps: 1200          # Adam steps of trial 1, +100 a trial
+restart_above: 0.6   # a trial's optimisation that would stop above 0.6 × the maximum Ĵ starts afresh
