@@ -169,6 +169,25 @@ def test_the_optimisation_stops_after_patience_steps_without_a_new_lowest(model)
     assert len(log.costs) == 30 and log.kept_step == 0 and log.checks[-1][0] == 30
 
 
+@pytest.mark.parametrize("restart_above, runs", [(None, 1), (1.0, 1), (0.0, 3)])
+def test_an_optimisation_that_would_stop_above_restart_above_starts_a_new_run(model, restart_above, runs):
+    """Ĵ never falls (learning rate 0): without `restart_above`, or with every Ĵ below it,
+    the optimisation stops at step 30; with every Ĵ above it, a new run from a
+    re-initialised policy starts at step 30 and, 30 steps after its first check at 40,
+    at 70; the lowest of all is kept."""
+    policy = _policy(10, seed=2)
+    setup = RolloutSetup((0.0,) * 4, (0.01,) * 4, particles=10, horizon=8, cost=COST)
+    log = optimise_policy(model, policy, setup, 100, 0.0, _generator(4),
+                          monitoring=Monitoring(check_every=10, patience=30, plateau=None,
+                                                restart_above=restart_above))
+    assert log.runs == runs and log.restarts == 0
+    assert len(log.costs) == (30 if runs == 1 else 100)
+    steps, values = zip(*log.checks)
+    assert log.kept_step == steps[int(np.argmin(values))]
+    if runs > 1:
+        assert len(set(values)) > 1                      # each run's policy is another draw
+
+
 def test_a_policy_stuck_on_the_cost_plateau_is_reinitialised_instead_of_stopping(model):
     """From hanging, no particle nears upright in 8 steps: Ĵ ≈ H + 1, its maximum, and
     every `patience` steps the policy is drawn afresh, even when Ĵ crept down, until the
