@@ -284,7 +284,7 @@ def speed(cfg: InverseDynamicsBenchConfig, rounds: int = 20, repeats: int = 10) 
             "nlml_grad_s_median": float(np.median(gradient)),
             "reference_product_us_median": 1e6 * float(np.median(seconds["product"])),
             "gemm_gflops": gemm_flops / 1e9,
-            "predict_floor_us": 1e6 * 2 * model._mean.multiply_adds / gemm_flops}
+            "predict_floor_us": 1e6 * 2 * model.predict_multiply_adds / gemm_flops}
 
 
 def _seconds(fn: Callable[[], object]) -> float:

@@ -273,7 +273,7 @@ def run(options: BenchOptions) -> BenchReport:
             timings[name] = latency(step_times(step, cfg.steps, prepare=prepare))
             cpu[name] = latency(step_times(step, cfg.steps, time.thread_time_ns, prepare))
         rate = max(gflops)
-        floor_us = 2e-3 * models["gip"]._mean.multiply_adds / rate            # µs at rate GFLOP/s
+        floor_us = 2e-3 * models["gip"].predict_multiply_adds / rate            # µs at rate GFLOP/s
         probe = {"floor": jitter_probe(floor_us, cfg.steps),
                  "controller": jitter_probe(timings["controller"]["us_p50"], cfg.steps)}
     metrics = {"protocol_note": PROTOCOL_NOTE, "latency": timings, "thread_cpu": cpu, "gemm_gflops": gflops,

@@ -76,10 +76,15 @@ class GIPMean:
         outputs, rows = self._alpha.shape
         return outputs * rows * int(self._form_costs)
 
+    @property
+    def num_features(self) -> int:
+        """D, the width of an input row."""
+        return self._padded.size - 2
+
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """The mean (P,) at one input row x (D,), float64."""
-        if x.shape != (self._padded.size - 2,):
-            raise ValueError(f"x: expected one row of {self._padded.size - 2} features, got shape {x.shape}")
+        if x.shape != (self.num_features,):
+            raise ValueError(f"x: expected one row of {self.num_features} features, got shape {x.shape}")
         coefficients = form_coefficients(x, self._padded, self._weights, self._gather, self._coefficients)
         for form, width, rows, out in self._products:
             np.matmul(coefficients[:, form, 1:1 + width], rows, out=out)

@@ -145,7 +145,13 @@ class GIPInverseDynamics(GPInverseDynamics):
         self._prismatic = np.array([i for i, kind in enumerate(self.joint_types) if kind == "prismatic"],
                                    dtype=np.int64)
         self._pairs = tuple(np.asarray(index, dtype=np.int64) for index in np.triu_indices(self.num_joints))
-        self._row = np.zeros(self._mean._padded.size - 2)
+        self._row = np.zeros(self._mean.num_features)
+
+    @property
+    def predict_multiply_adds(self) -> int:
+        """Multiply-adds of one `predict_torque` (`GIPMean.multiply_adds`): with the machine's
+        rate, its arithmetic floor."""
+        return self._mean.multiply_adds
 
     def _row_features(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray | None:
         """The design row of one sample (`gip_features`, then the friction features), in a

@@ -50,12 +50,18 @@ class ChainInverseDynamics:
         chain_torques(*self._chain, self._theta, q, qd, qdd, self._rotations, self._work, self._torque)
         return self._torque
 
+    def momentum_terms(self, q: np.ndarray, qd: np.ndarray, step: float, out: np.ndarray) -> np.ndarray:
+        """[M q̇, Ṁ q̇, C q̇, g] (4, n) of the first parameter row at q, q̇ (n,), Ṁ q̇ by a
+        central difference of step [s] (`momentum_terms`), written into out (4, n)."""
+        momentum_terms(*self._chain, self._theta, q, qd, step, self._rotations, self._work, self._torque, out)
+        return out
+
 
 def chain_of(regressor: RigidBodyRegressor) -> tuple[np.ndarray, ...]:
     """(parents (n,), kinds (n,), axes â (n, 3), R_PF (n, 3, 3), p_PF (n, 3), R_MB (n, 3, 3),
     p_MB (n, 3), gravity g_W (3,)) of the regressor's chain: joint j moves body j
     (`regressor.bodies`) on its parent, body parents[j] or −1 for the world."""
-    plant = regressor._plant
+    plant = regressor.plant
     context = plant.CreateDefaultContext()
     index = {body.index(): k for k, body in enumerate(regressor.bodies)}
     joints = {}
@@ -251,10 +257,7 @@ class ChainMomentumTerms:
 
     def __call__(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """[M q̇, Ṁ q̇, C q̇, g] (4, n) at q, q̇ (n,) float64: a buffer that the next call overwrites."""
-        chain = self._dynamics
-        momentum_terms(*chain._chain, chain._theta, q, qd, self.step, chain._rotations, chain._work,
-                       chain._torque, self._terms)
-        return self._terms
+        return self._dynamics.momentum_terms(q, qd, self.step, self._terms)
 
 
 @numba.njit(cache=True)

@@ -55,6 +55,11 @@ class RigidBodyRegressor:
                           for k in range(PARAMETERS_PER_BODY)]
         self._forces = MultibodyForces(plant)
 
+    @property
+    def plant(self) -> MultibodyPlant:
+        """The finalized plant of the robot (its first body welded to the world)."""
+        return self._plant
+
     def __call__(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray:
         """Φ^d at each sample: q, q̇, q̈ (N, n) → (N, n, num_parameters)."""
         q, qd, qdd = (np.atleast_2d(np.asarray(a, dtype=np.float64)) for a in (q, qd, qdd))
