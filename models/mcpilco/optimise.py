@@ -190,11 +190,12 @@ class _Best:
 
 def _check(model: SpeedIntegrationModel, policy: RBFPolicy, setup: RolloutSetup, seed: int, step: int,
            log: OptimisationLog, *bests: _Best) -> None:
-    """Ĵ without dropout on the fixed particles of `seed`, offered to each of `bests`."""
+    """Ĵ without dropout on the fixed particles of `seed`, offered to each of `bests` (the
+    same one twice keeps it once: only a lower value replaces)."""
     with torch.no_grad():
         value = estimate_cost(model, policy, setup, torch.Generator().manual_seed(seed)).item()
     log.checks.append((step, value))
-    for best in {id(b): b for b in bests}.values():
+    for best in bests:
         best.offer(value, step, policy)
 
 
