@@ -111,10 +111,13 @@ def test_missing_checkpoints_are_clear_errors(tmp_path):
         run_mcpilco(TINY, _pendulum_system, None, resume=True)
 
 
-def test_schedule_lowers_the_learning_rate_and_adds_steps():
+def test_schedule_lowers_the_learning_rate_and_the_dropout_and_adds_steps():
     config = MCPilcoConfig(**CARTPOLE, learning_rate=0.01, learning_rate_decay=0.5, steps=100,
-                           steps_increment=50)
-    assert config.schedule(1) == (0.01, 100) and config.schedule(3) == (0.0025, 200)
+                           steps_increment=50, dropout=0.2, dropout_decay=0.25)
+    assert config.schedule(1) == (0.01, 100, 0.2) and config.schedule(3) == (0.0025, 200, 0.0125)
+    assert MCPilcoConfig(**CARTPOLE, dropout=0.2).schedule(4)[2] == 0.2     # no decay by default
+    with pytest.raises(ValueError, match="dropout_decay"):
+        MCPilcoConfig(**CARTPOLE, dropout_decay=1.5)
     assert config.horizon == 30
     with pytest.raises(ValueError, match="initial_std"):
         MCPilcoConfig(**{**CARTPOLE, "initial_std": [0.1] * 3})

@@ -33,8 +33,9 @@ class LearnerSchedule:
     iterations of each GP fit; gp_min_noise_std: the floor under the GPs' noise σ_n
     [velocity units]; learning_rate and steps: Adam's for trial 1, then
     ×learning_rate_decay and +steps_increment each trial; dropout: probability of dropping
-    each policy unit at the first step of each optimisation, falling linearly to 0 by its
-    last; check_every, patience, plateau, restart_above: the monitoring of each
+    each policy unit at the first step of trial 1's optimisation, ×dropout_decay each
+    trial, falling linearly to 0 by each optimisation's last step (a policy carried over
+    from the trial before is refined rather than shaken loose); check_every, patience, plateau, restart_above: the monitoring of each
     optimisation (`Monitoring`: the policy of the lowest Ĵ checked is kept, and it stops
     after `patience` steps without a new lowest, or re-initialises a policy stuck above
     `plateau` × the maximum Ĵ, or starts a new run from a re-initialised policy when it
@@ -52,6 +53,7 @@ class LearnerSchedule:
     steps: int = 800
     steps_increment: int = 100
     dropout: float = 0.25
+    dropout_decay: float = 1.0
     check_every: int = 20
     patience: int | None = 300
     plateau: float | None = 0.95
@@ -92,6 +94,8 @@ class MCPilcoConfig(LearnerSchedule):
             raise ValueError(f"input_limit: expected values > 0, got {limit.tolist()}")
         for name in ("initial_mean", "initial_std", "target", "cost_lengthscales", "policy_span"):
             space.check_vector(getattr(self, name), name, space.state_dim)
+        if not 0.0 <= self.dropout_decay <= 1.0:
+            raise ValueError(f"dropout_decay: expected a factor in [0, 1], got {self.dropout_decay}")
         if not self.period > 0 or not self.trial_duration >= self.period:
             raise ValueError(f"period, trial_duration: expected 0 < period ≤ trial_duration [s], "
                              f"got {self.period} and {self.trial_duration}")
@@ -105,10 +109,12 @@ class MCPilcoConfig(LearnerSchedule):
         """Steps in a trial."""
         return int(round(self.trial_duration / self.period))
 
-    def schedule(self, trial: int) -> tuple[float, int]:
-        """Adam's learning rate (decreasing) and step count (increasing) for trial ≥ 1."""
+    def schedule(self, trial: int) -> tuple[float, int, float]:
+        """Adam's learning rate (decreasing), step count (increasing) and the dropout
+        probability of the first step (decreasing) for trial ≥ 1."""
         return (self.learning_rate * self.learning_rate_decay ** (trial - 1),
-                self.steps + self.steps_increment * (trial - 1))
+                self.steps + self.steps_increment * (trial - 1),
+                self.dropout * self.dropout_decay ** (trial - 1))
 
     def cost(self) -> SaturatingCost:
         """The saturating cost to `target` with `cost_lengthscales`."""
@@ -196,10 +202,10 @@ def learn_policy(config: MCPilcoConfig, trials: list[Trial], policy: RBFPolicy,
                                   config.device, config.gp_min_noise_std)
     model.fit([t.states for t in trials], [t.forces for t in trials], seed=config.seed,
               max_iter=config.gp_max_iter)
-    learning_rate, steps = config.schedule(trial)
+    learning_rate, steps, dropout = config.schedule(trial)
     generator = torch.Generator().manual_seed(trial_seed(config.seed, trial))
     log = optimise_policy(model, policy, config.rollout_setup(cost=cost), steps, learning_rate, generator,
-                          config.dropout, progress,
+                          dropout, progress,
                           Monitoring(config.check_every, config.patience, config.plateau,
                                      config.restart_above))
     return model, log

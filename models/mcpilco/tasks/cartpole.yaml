@@ -16,3 +16,4 @@ hold_time: 1.0
 policy_span: [2.0, 1.0, 4.0, 10.0]   # q2 wraps: its entry is unused
 steps: 1200          # Adam steps of trial 1, +100 a trial
 restart_above: 0.6   # a trial's optimisation that would stop above 0.6 × the maximum Ĵ starts afresh
+dropout_decay: 0.5   # policy dropout 0.25 in trial 1, halved each trial: carried-over policies are refined
