@@ -3,6 +3,7 @@ learner:
   cost_lengthscales: [1.5, 1.0, 0.0, 0.0]
   device: cpu
   dropout: 0.25
+  dropout_decay: 0.5
   gp_max_iter: 200
   gp_min_noise_std: 0.01
   initial_mean: [0.0, 0.0, 0.0, 0.0]
