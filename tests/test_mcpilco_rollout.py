@@ -207,7 +207,9 @@ def test_a_policy_stuck_on_the_cost_plateau_is_reinitialised_instead_of_stopping
 class _NaNModel:
     """A model whose every prediction is NaN."""
 
-    def step(self, states, forces, noise):
+    space = SPACE
+
+    def step(self, states, forces, noise, features=None):
         return states * float("nan") + forces
 
 

@@ -35,11 +35,12 @@ class LearnerSchedule:
     ×learning_rate_decay and +steps_increment each trial; dropout: probability of dropping
     each policy unit at the first step of trial 1's optimisation, ×dropout_decay each
     trial, falling linearly to 0 by each optimisation's last step (a policy carried over
-    from the trial before is refined rather than shaken loose); check_every, patience, plateau, restart_above: the monitoring of each
-    optimisation (`Monitoring`: the policy of the lowest Ĵ checked is kept, and it stops
-    after `patience` steps without a new lowest, or re-initialises a policy stuck above
-    `plateau` × the maximum Ĵ, or starts a new run from a re-initialised policy when it
-    would stop above `restart_above` × the maximum; None = off). Keyword-only.
+    from the trial before is refined rather than shaken loose); check_every, patience,
+    plateau, restart_above: the monitoring of each optimisation (`Monitoring`: the
+    policy of the lowest Ĵ checked is kept, and it stops after `patience` steps without a
+    new lowest, or re-initialises a policy stuck above `plateau` × the maximum Ĵ, or
+    starts a new run from a re-initialised policy when it would stop above
+    `restart_above` × the maximum; None = off). Keyword-only.
     """
 
     particles: int = 100

@@ -174,19 +174,24 @@ class SpeedIntegrationModel:
         self._posterior = None
         return self
 
-    def velocity_change(self, states: torch.Tensor, forces: torch.Tensor
-                        ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Mean and variance of Δq̇ (M, n) at states (M, 2n) and inputs (M, m); differentiable."""
+    def velocity_change(self, states: torch.Tensor, forces: torch.Tensor,
+                        features: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Mean and variance of Δq̇ (M, n) at states (M, 2n) and inputs (M, m); differentiable.
+        features: φ(states) (M, F) where the caller has it (`StateSpace.features`)."""
         self._check_fitted()
         if self._posterior is None:
             self._posterior = FusedPosterior(self.gp_)
-        return self._posterior(self.space.features(states, as_inputs(forces, self.space)))
+        forces = as_inputs(forces, self.space)
+        if features is None:
+            return self._posterior(self.space.features(states, forces))
+        return self._posterior(torch.cat([features, forces], dim=-1))
 
-    def step(self, states: torch.Tensor, forces: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+    def step(self, states: torch.Tensor, forces: torch.Tensor, noise: torch.Tensor,
+             features: torch.Tensor | None = None) -> torch.Tensor:
         """Next states (M, 2n): Δq̇ = mean + std · noise (reparameterisation, noise (M, n)
-        standard normal), then (5.9)."""
+        standard normal), then (5.9); features: φ(states) where the caller has it."""
         n = self.space.dof
-        mean, variance = self.velocity_change(states, forces)
+        mean, variance = self.velocity_change(states, forces, features)
         delta = mean + variance.clamp_min(1e-12).sqrt() * noise
         positions = states[:, :n] + self.period * (states[:, n:] + 0.5 * delta)
         return torch.cat([positions, states[:, n:] + delta], dim=-1)

@@ -9,6 +9,7 @@ inputs, each squashed to its own limit.
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -85,12 +86,16 @@ class RBFPolicy(nn.Module):
     def forward(self, states: torch.Tensor, weight_mask: torch.Tensor | None = None) -> torch.Tensor:
         """Inputs (..., m) for states (..., 2n); `weight_mask` (units,) scales each unit's
         weights (policy dropout: a Bernoulli mask divided by the keep probability)."""
-        phi = self.space.features(states) / self.lengthscales
-        centers = self.centers / self.lengthscales
-        squared = ((phi ** 2).sum(-1, keepdim=True) + (centers ** 2).sum(-1)
-                   - 2.0 * phi @ centers.T)                          # ‖(φ − c_i)/ℓ‖², (..., units)
+        return self.on_features(weight_mask)(self.space.features(states))
+
+    def on_features(self, weight_mask: torch.Tensor | None = None) -> "PolicyOnFeatures":
+        """The policy as a function of the features φ(x), its state-free terms computed
+        once (a rollout calls it at every step); differentiable w.r.t. the parameters."""
+        lengthscales = self.lengthscales
+        centers = self.centers / lengthscales
         weights = self.weights if weight_mask is None else self.weights * weight_mask[:, None]
-        return self._limit * torch.tanh(torch.exp(-0.5 * squared.clamp_min(0.0)) @ weights)
+        return PolicyOnFeatures(lengthscales, centers, (centers ** 2).sum(-1), weights, self._limit)
+
 
     def action(self, state: ArrayLike) -> np.ndarray:
         """The inputs (m,) at one state (2n,) (numpy-friendly, no gradient)."""
@@ -126,6 +131,25 @@ class RBFPolicy(nn.Module):
                      meta["input_limit"], meta["state_span"])
         policy.load_state_dict(torch.load(path, weights_only=True, map_location="cpu"))
         return policy.to(device) if device is not None else policy
+
+
+@dataclass(frozen=True)
+class PolicyOnFeatures:
+    """u = limit · tanh(Σ_i w_i exp(−½‖(φ − c_i)/ℓ‖²)) (..., m) of features φ (..., F), with
+    lengthscales ℓ (F), scaled centres c_i/ℓ (units, F), their squared norms (units),
+    weights w (units, m) and the limits (m)."""
+
+    lengthscales: torch.Tensor
+    scaled_centers: torch.Tensor
+    center_norms: torch.Tensor
+    weights: torch.Tensor
+    limit: torch.Tensor
+
+    def __call__(self, features: torch.Tensor) -> torch.Tensor:
+        phi = features / self.lengthscales
+        squared = ((phi ** 2).sum(-1, keepdim=True) + self.center_norms
+                   - 2.0 * phi @ self.scaled_centers.T)             # ‖(φ − c_i)/ℓ‖², (..., units)
+        return self.limit * torch.tanh(torch.exp(-0.5 * squared.clamp_min(0.0)) @ self.weights)
 
 
 def read_policy_metadata(path: str | Path) -> dict[str, Any]:

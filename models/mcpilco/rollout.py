@@ -28,12 +28,18 @@ def rollout(model: SpeedIntegrationModel, policy: RBFPolicy, start: torch.Tensor
             generator: torch.Generator, weight_mask: torch.Tensor | None = None
             ) -> tuple[torch.Tensor, torch.Tensor]:
     """States (H+1, M, 2n) and inputs (H, M, m) of particles from `start` (M, 2n) over
-    `horizon` steps: u = π(x), then x' sampled from the GP model (5.5)."""
+    `horizon` steps: u = π(x), then x' sampled from the GP model (5.5). The policy and
+    the model share each step's features φ(x)."""
+    if policy.space != model.space:
+        raise ValueError(f"policy, model: expected the same state space, got {policy.space} "
+                         f"and {model.space}")
     noise = torch.randn(horizon, start.shape[0], start.shape[1] // 2, generator=generator,
                         dtype=DEFAULT_DTYPE)
     noise = noise.to(start.device)
+    act = policy.on_features(weight_mask)
     states, forces = [start], []
     for t in range(horizon):
-        forces.append(policy(states[-1], weight_mask))
-        states.append(model.step(states[-1], forces[-1], noise[t]))
+        features = policy.space.features(states[-1])
+        forces.append(act(features))
+        states.append(model.step(states[-1], forces[-1], noise[t], features))
     return torch.stack(states), torch.stack(forces)
