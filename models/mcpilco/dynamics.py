@@ -181,10 +181,8 @@ class SpeedIntegrationModel:
         self._check_fitted()
         if self._posterior is None:
             self._posterior = FusedPosterior(self.gp_)
-        forces = as_inputs(forces, self.space)
-        if features is None:
-            return self._posterior(self.space.features(states, forces))
-        return self._posterior(torch.cat([features, forces], dim=-1))
+        features = self.space.features(states) if features is None else features
+        return self._posterior(torch.cat([features, as_inputs(forces, self.space)], dim=-1))
 
     def step(self, states: torch.Tensor, forces: torch.Tensor, noise: torch.Tensor,
              features: torch.Tensor | None = None) -> torch.Tensor:

@@ -96,7 +96,6 @@ class RBFPolicy(nn.Module):
         weights = self.weights if weight_mask is None else self.weights * weight_mask[:, None]
         return PolicyOnFeatures(lengthscales, centers, (centers ** 2).sum(-1), weights, self._limit)
 
-
     def action(self, state: ArrayLike) -> np.ndarray:
         """The inputs (m,) at one state (2n,) (numpy-friendly, no gradient)."""
         x = np.array(state, dtype=np.float64)
