@@ -4,9 +4,12 @@ namespace — and each fault: the status stops, the controller stops, bad messag
 late statuses, a bad URL, a channel already driven."""
 
 import json
+import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -113,14 +116,14 @@ class MemqLoop:
     the clock one period, the robot steps (unless stopped) and the controller handles
     what came (unless stopped)."""
 
-    def __init__(self, loop_setup: tuple, **sim_options: object):
+    def __init__(self, loop_setup: tuple, monitor_process: bool = False, **sim_options: object):
         robot, config, models = loop_setup
         self.now = 0.0
         self.lcm = open_lcm("memq://")
         self.sim = RobotSim(robot, config, RobotSimConfig(lcm="memq://", realtime_rate=0.0, **sim_options),
                             self.lcm, clock=lambda: self.now)
-        self.control = Controller(robot, config, models, ControlConfig(lcm="memq://", arm_cycles=5), self.lcm,
-                                  clock=lambda: self.now)
+        control_config = ControlConfig(lcm="memq://", arm_cycles=5, monitor_process=monitor_process)
+        self.control = Controller(robot, config, models, control_config, self.lcm, clock=lambda: self.now)
         self.sim.step()
         assert self.control._first_status(self.now + 1.0)
         self.run(10)
@@ -153,6 +156,25 @@ def test_the_memq_loop_tracks_the_reference_and_repeats_to_the_bit(loop_setup):
     assert s1["commands_received"] >= 600 and s1["cycles"] >= 600
     assert np.sqrt(e1[100:].mean() / 6) < 0.02                # rad: GIP + PD follow the way-points
     assert loop.control.records["valid"][-1] == 1.0 and loop.control.records["reacting"][-1] == 0.0
+
+
+def test_the_monitor_in_a_child_process_tracks_as_inline_and_its_death_makes_the_controller_hold(loop_setup):
+    inline, child = MemqLoop(loop_setup), MemqLoop(loop_setup, monitor_process=True)
+    for _ in range(600):
+        inline.cycle()
+        child.cycle()
+        time.sleep(2e-4)                                   # s: the child's turn (it answers within a cycle or two)
+    try:
+        assert child.control.monitor.pid is not None and child.control.summary()["monitor"]["overruns"] == 0
+        assert np.allclose(inline.sim.joint_state(), child.sim.joint_state(), atol=1e-3)   # no collision: one loop
+        assert np.mean(child.control.records["valid"][100:]) > 0.99
+        os.kill(child.control.monitor.pid, signal.SIGKILL)
+        child.run(15)                                      # 10 ms of lag allowed, then valid 0, collision 1
+        records = child.control.records
+        assert records["valid"][-1] == 0.0 and records["collision"][-1] == 1.0 and records["reacting"][-1] == 1.0
+    finally:
+        child.control.monitor.close()
+    assert child.sim.summary()["watchdog_trips"] == 0      # the commands go on: the reaction holds the arm
 
 
 def test_when_the_status_stops_the_controller_holds_within_10_ms_until_resumed(loop_setup):

@@ -34,7 +34,6 @@ import numpy as np
 from robogp.diagrams.benches.harness import BenchOptions, BenchReport, bench_config, machine_description
 
 NAMESPACE = "robogp_bench"
-PAIRS_AHEAD = 3                # controller-kill pairs starting while one is measured
 TRACKING_SKIP_S = 1.0          # s after the first command before the tracking counts (both runs)
 GROUP = "239.241.129.92"
 
@@ -192,29 +191,21 @@ def robot_kill_trials(ns: Namespace, folder: Path, cfg: RobotLoopBenchConfig) ->
 
 
 def control_kill_trials(ns: Namespace, folder: Path, cfg: RobotLoopBenchConfig) -> dict:
-    """`trials` fresh pairs (each on its own port, the next PAIRS_AHEAD starting while one
-    is measured), the controller SIGKILLed once the loop runs. Detection [ms]: the kill → the
-    robot-sim's brake."""
-    pairs, detections, ages = {}, [], []
-
-    def start(trial: int) -> None:
-        pairs[trial] = _pair(ns, folder / f"pair_{trial}", cfg.port + 1 + trial, 600.0, cfg, realtime=True,
-                             control_duration=600.0)
-
-    for trial in range(min(PAIRS_AHEAD, cfg.trials)):
-        start(trial)
+    """`trials` fresh pairs, one after the other (each on its own port; two live loops at
+    SCHED_FIFO would share the cores), the controller SIGKILLed once the loop runs.
+    Detection [ms]: the kill → the robot-sim's brake."""
+    detections, ages = [], []
     for trial in range(cfg.trials):
-        sim, control = pairs[trial]
-        _wait_json(folder / f"pair_{trial}" / "sim" / "robot-sim.json", cfg.start_timeout, sim)
-        if trial + PAIRS_AHEAD < cfg.trials:
-            start(trial + PAIRS_AHEAD)
+        pair = folder / f"pair_{trial}"
+        sim, control = _pair(ns, pair, cfg.port + 1 + trial, 600.0, cfg, realtime=True, control_duration=600.0)
+        _wait_json(pair / "sim" / "robot-sim.json", cfg.start_timeout, sim)
         time.sleep(0.5)
         killed = time.perf_counter()
         control.send_signal(signal.SIGKILL)
         control.wait()
         time.sleep(0.2)
         _stop(sim)
-        trip = json.loads((folder / f"pair_{trial}" / "sim" / "robot-sim.json").read_text())["watchdog"]["trip"]
+        trip = json.loads((pair / "sim" / "robot-sim.json").read_text())["watchdog"]["trip"]
         braked_after_kill = trip is not None and trip["wall_s"] >= killed
         detections.append(1e3 * (trip["wall_s"] - killed) if braked_after_kill else None)   # None: a miss
         ages.append(None if trip is None else trip["command_age_ms"])

@@ -34,6 +34,10 @@ def add_robot_loop_commands(add_command: Callable[..., argparse.ArgumentParser])
                               "as 'robogp demo' writes them)")
     control.add_argument("--stale-ms", type=float, default=3.0, metavar="MS",
                          help="ms without a status before the controller holds (default: 3)")
+    control.add_argument("--inline-monitor", action="store_true",
+                         help="step the collision monitor in the control loop, after each command, instead "
+                              "of in a child process beside it (deterministic, but a monitor update then "
+                              "delays the next command)")
 
 
 def _common(parser: argparse.ArgumentParser) -> None:
@@ -97,7 +101,7 @@ def run_control(args: argparse.Namespace) -> Path:
 
     torch.set_num_threads(1)
     config = ControlConfig(lcm=args.lcm, duration=args.duration, stale_ms=args.stale_ms,
-                           realtime_priority=args.realtime_priority)
+                           realtime_priority=args.realtime_priority, monitor_process=not args.inline_monitor)
     lcm = open_lcm(args.lcm)
     robot, demo = loop_robot(args.robot)
     controller = Controller(robot, demo, loop_models(robot, demo, args.models), config, lcm)

@@ -69,6 +69,7 @@ from robogp.diagrams.robot_loop.messages import (
     STATUS_CHANNEL,
     decode_status,
 )
+from robogp.diagrams.robot_loop.monitor_link import InlineMonitor, MonitorPorts, MonitorProcess
 from robogp.diagrams.robot_loop.setup import realtime_priority
 from robogp.models.collision import CurrentMonitor, GravityCompensation, HeldMonitor, StepPredictor
 from robogp.models.kinematics.waypoints import waypoint_trajectory
@@ -91,7 +92,9 @@ class ControlConfig:
     status; arm_cycles: statuses handled before the reference is made from the arm's q
     (the robot still brakes), and as many again before the first command;
     realtime_priority and cpu
-    (`realtime_priority`; −1: the last allowed core)."""
+    (`realtime_priority`; −1: the last allowed core); monitor_process: the monitor in a child
+    process (`MonitorProcess`), else in the loop (`InlineMonitor`); monitor_pending: more of
+    the child's answers outstanding than this mean no valid monitor and a collision."""
 
     lcm: str = DEFAULT_URL
     duration: float = 10.0
@@ -102,11 +105,15 @@ class ControlConfig:
     arm_cycles: int = 100
     realtime_priority: bool = False
     cpu: int = -1
+    monitor_process: bool = True
+    monitor_pending: int = 10
 
     def __post_init__(self) -> None:
         checks = (("duration", self.duration > 0, "> 0 s"), ("period", self.period > 0, "> 0 s"),
                   ("stale_ms", self.stale_ms > 1e3 * self.period, f"> the period, {1e3 * self.period} ms"),
-                  ("poll_ms", isinstance(self.poll_ms, int) and self.poll_ms >= 1, "an integer ≥ 1 ms"))
+                  ("poll_ms", isinstance(self.poll_ms, int) and self.poll_ms >= 1, "an integer ≥ 1 ms"),
+                  ("monitor_pending", isinstance(self.monitor_pending, int) and self.monitor_pending >= 1,
+                   "an integer ≥ 1"))
         for name, ok, expected in checks:
             if not ok:
                 raise ValueError(f"ControlConfig.{name}: expected {expected}, got {getattr(self, name)}")
@@ -270,14 +277,19 @@ class Controller:
         self._monitor_ports = {name: monitor.GetInputPort(name) for name in (
             "status", "desired_state", "measurement_time")}
         self._outputs = {name: task.GetOutputPort(name) for name in ("command", "reacting", "joint_state", "reference")}
-        self._monitor_outputs = {name: monitor.GetOutputPort(name) for name in ("valid", "collision")}
         self._warm_up()
-        self.simulator, self.monitor_simulator = Simulator(task), Simulator(monitor)
+        self.simulator, monitor_simulator = Simulator(task), Simulator(monitor)
         self.context = self.simulator.get_mutable_context()
-        self.monitor_context = self.monitor_simulator.get_mutable_context()
-        self._fix_inputs(self.context, self.monitor_context, _status_at(robot.home))
+        home = _status_at(robot.home)
+        self._status_bytes = home.encode()
+        self._fix_inputs(self.context, monitor_simulator.get_mutable_context(), home)
         self.simulator.Initialize()
-        self.monitor_simulator.Initialize()
+        monitor_simulator.Initialize()
+        ports = MonitorPorts(monitor_simulator, *self._monitor_ports.values(),
+                             *(monitor.GetOutputPort(name) for name in ("valid", "collision")))
+        self.monitor = (MonitorProcess(ports, config.monitor_pending) if config.monitor_process
+                        else InlineMonitor(ports))
+        self._monitor_latest = self.monitor.latest()
         self.counts = {name: 0 for name in ("statuses_handled", "statuses_dropped", "statuses_skipped",
                                             "commands_sent", "stale_events", "stale_cycles", "resumes", "resyncs")}
         self.drop_reasons: dict[str, int] = {}
@@ -305,10 +317,10 @@ class Controller:
         return self.context.get_time()
 
     def output(self, name: str) -> np.ndarray:
-        """An exported vector output now: valid, collision (the monitor's), reacting,
-        joint_state, reference."""
-        if name in self._monitor_outputs:
-            return self._monitor_outputs[name].Eval(self.monitor_context)
+        """An exported vector output now: valid, collision (the monitor's newest answer),
+        reacting, joint_state, reference."""
+        if name in ("valid", "collision"):
+            return np.array([self._monitor_latest[name == "collision"]])
         return self._outputs[name].Eval(self.context)
 
     def _fix_inputs(self, context: Context, monitor_context: Context, message: lcmt_iiwa_status) -> None:
@@ -384,6 +396,7 @@ class Controller:
         if status_time + self._offset < floor - 1e-9:
             self._offset = floor - status_time
         self._status_serializer.Deserialize(data, self._status_value)
+        self._status_bytes = data
         self._ports["status"].FixValue(self.context, self._status_value)
         if self.records["stale"] and self.records["stale"][-1]:
             self.stale_episodes[-1]["status_back_wall"] = received
@@ -413,6 +426,7 @@ class Controller:
         measured = self._last[0] if self._last is not None else math.nan
         if self.time <= self._nan_until + 1e-9:
             measured = math.nan
+        self._monitor_latest = self.monitor.latest()
         self._ports["collision"].FixValue(self.context, self.output("collision"))
         if self._reference is not None:
             value = reference_at(self._reference, target - self._reference_start)
@@ -423,7 +437,7 @@ class Controller:
             self._resync(target)
         self.simulator.AdvanceTo(target)
         handled = self.counts["statuses_handled"]
-        if handled >= 2 * self.config.arm_cycles:
+        if handled >= 2 * self.config.arm_cycles and self.monitor.ready:
             command = self._command_serializer.Serialize(self._outputs["command"].EvalAbstract(self.context))
             self.lcm.Publish(COMMAND_CHANNEL, command)
             self.counts["commands_sent"] += 1
@@ -433,10 +447,8 @@ class Controller:
             self.start_reference(self.output("joint_state")[:self.n].copy(), self.time + ARM_LEAD_S)
         sent = self.clock()
         reference = self.output("reference")
-        self._monitor_ports["status"].FixValue(self.monitor_context, self._status_value)
-        self._monitor_ports["desired_state"].FixValue(self.monitor_context, reference)
-        self._monitor_ports["measurement_time"].FixValue(self.monitor_context, [measured])
-        self.monitor_simulator.AdvanceTo(target)
+        self.monitor.submit(target, self._status_value, self._status_bytes, reference, measured)
+        self._monitor_latest = self.monitor.latest()
         now = self.clock()
         valid, collision = self.output("valid")[0] if message_valid else 0.0, self.output("collision")[0]
         reacting = self.output("reacting")[0] > 0.5
@@ -456,9 +468,9 @@ class Controller:
         (the first status, or a gap longer than RESYNC_S): a long AdvanceTo would fall
         behind the statuses that keep coming."""
         self.counts["resyncs"] += 1
-        for simulator in (self.simulator, self.monitor_simulator):
-            simulator.get_mutable_context().SetTime(target - self.config.period)
-            simulator.Initialize()
+        self.context.SetTime(target - self.config.period)
+        self.simulator.Initialize()
+        self.monitor.resync(target - self.config.period)
 
     def _track_hold(self, was_reacting: bool, reacting: bool) -> None:
         """Notes when a hold begins; when the task comes back, the reference is shifted by
@@ -485,10 +497,13 @@ class Controller:
         signal.signal(signal.SIGUSR1, self.request_resume)
         with realtime_priority(self.config.realtime_priority, self.config.cpu) as state:
             self.realtime = dict(state)
-            if self._first_status(self.clock() + self.config.wait_s):
-                deadline = self.clock() + self.config.wait_s
-                while not self._stop and not self._done(deadline):
-                    self.handle(self.config.poll_ms)
+            try:
+                if self._first_status(self.clock() + self.config.wait_s):
+                    deadline = self.clock() + self.config.wait_s
+                    while not self._stop and not self._done(deadline):
+                        self.handle(self.config.poll_ms)
+            finally:
+                self.monitor.close()
         return self.summary()
 
     def _done(self, deadline: float) -> bool:
@@ -526,6 +541,7 @@ class Controller:
 
         valid = np.asarray(self.records["valid"])
         return {**self.counts, "drop_reasons": self.drop_reasons, "step_us": spread(self.records["step_us"]),
+                "monitor": {"process": self.config.monitor_process, "overruns": self.monitor.overruns},
                 "cycle_us": spread(self.records["cycle_us"]),
                 "valid_fraction": float((valid > 0.5).mean()) if valid.size else None,
                 "stale_episodes": self.stale_episodes, "realtime": self.realtime, "config": asdict(self.config),
