@@ -57,3 +57,15 @@ def test_a_peers_success_after_each_experience_counts_its_policy_trials():
     assert (head["p_success_3s"], head["p_success_6s"], head["p_success_9s"]) == (0.5, 0.5, 1.0)
     assert np.isnan(head["p_success_12s"])                   # no seed ran a fourth policy trial
     assert head["p_trial_s_median"] == 35.0
+
+
+def test_the_authors_rollout_interface_runs_robogps_plant_in_their_state_order():
+    from robogp.diagrams.benches.peers import DrakeCartpoleSystem, drake_cartpole_states
+
+    x0 = np.array([0.1, -0.2, 0.3, 0.05])                 # robogp's order
+    forces = np.array([3.0, -2.0, 5.0, 1.0])
+    noisy, inputs, states = DrakeCartpoleSystem().rollout(
+        x0[AUTHORS_ORDER], lambda x, t: forces[min(int(round(t / 0.1)), 3):][:1], 0.4, 0.1, np.zeros(4))
+    np.testing.assert_allclose(states[:, np.argsort(AUTHORS_ORDER)], drake_cartpole_states(x0, forces), atol=1e-9)
+    np.testing.assert_array_equal(noisy, states)           # no noise asked for
+    np.testing.assert_array_equal(inputs[:4, 0], forces)

@@ -23,8 +23,16 @@ the seeds, with its 95 % Wilson interval.
   sequence (`robogp.diagrams.benches.peers.plant_check`); the adapters' run-time fixes to the
   peers' code are listed in that module's docstring.
 
-The authors' MC-PILCO (merlresearch/MC-PILCO) is not run by this bench; only its plant is
-checked.
+- **The authors' MC-PILCO**: merlresearch/MC-PILCO, read from ``DIR/MC-PILCO`` and driven
+  by `robogp.diagrams.benches.peers.authors_trials`: ``test_mcpilco_cartpole.py``'s GP model
+  (RBF + MPK on the speeds, SoD), policy (200 Gaussian bases of the angle's cos and sin,
+  squashed, dropout), cost and Adam schedule (2000 steps in the first policy trial, 4000 in
+  the others, its early stop), 400 particles; on robogp's protocol: period 0.1 s (its
+  default is 0.05), 4 policy trials (its default 5), robogp's x0 distribution (its default
+  std is 0.01) and plant (g = 9.82; its ODE has 9.81). Its torch and numpy are seeded with
+  the seed as its script seeds them.
+- With 5 seeds a success rate's 95 % interval spans about ±40 points: the authors' run can
+  show whether their code reaches robogp's figures' range on this protocol, not rank the two.
 """
 
 import json
@@ -37,7 +45,14 @@ import numpy as np
 
 from robogp.diagrams.benches.harness import BenchOptions, BenchReport, bench_config
 from robogp.diagrams.benches.montecarlo import Run, run_monte_carlo
-from robogp.diagrams.benches.peers import PeerFolder, pilco_trials, plant_check
+from robogp.diagrams.benches.peers import (
+    AuthorsSettings,
+    PeerFolder,
+    PeerTrial,
+    authors_trials,
+    pilco_trials,
+    plant_check,
+)
 from robogp.diagrams.mcpilco_cartpole import cartpole_metrics, cartpole_task
 
 EXPERIENCE_S = (3, 6, 9, 12)
@@ -48,12 +63,18 @@ PEERS_VARIABLE = "ROBOGP_PEERS"
 @dataclass
 class MCPilcoPeersConfig:
     """pilco_seeds: PILCO runs (seeds 0…N−1); policy_trials: after the random one; horizon:
-    PILCO's optimisation horizon and every trial's length [periods of 0.1 s]; robogp_json:
-    the committed robogp run whose figures stand beside the peers'."""
+    PILCO's optimisation horizon and every trial's length [periods of 0.1 s]; authors_seeds:
+    runs of the authors' MC-PILCO (seeds 0…N−1) with its particles and Adam steps (first
+    policy trial, the others); robogp_json: the committed robogp run whose figures stand
+    beside the peers'."""
 
     pilco_seeds: int = 30
+    authors_seeds: int = 5
     policy_trials: int = 4
     horizon: int = 30
+    authors_particles: int = 400
+    authors_first_steps: int = 2000
+    authors_later_steps: int = 4000
     robogp_json: str = "benchmarks/mcpilco.json"
 
 
@@ -61,10 +82,23 @@ def pilco_seed_run(seed: int, peers: str, policy_trials: int, horizon: int) -> d
     """One PILCO seed: per trial (0 the random one) success, time up [s], mean |x| [m], and
     the learning's wall and CPU time [s]."""
     trials = pilco_trials(PeerFolder(peers), seed, policy_trials, horizon)
+    return {"seed": seed, "trials": [_trial_figures(trial, cartpole_task().period) for trial in trials]}
+
+
+def authors_seed_run(seed: int, peers: str, policy_trials: int, horizon: int, particles: int, first_steps: int,
+                     later_steps: int, log_dir: str) -> dict:
+    """One seed of the authors' MC-PILCO, as `pilco_seed_run`; its own logs in `log_dir`."""
     period = cartpole_task().period
-    return {"seed": seed, "trials": [{**asdict(cartpole_metrics(trial.states, period)),
-                                      "learn_wall_s": trial.learn_wall_s, "learn_cpu_s": trial.learn_cpu_s,
-                                      "final_state": trial.states[-1].tolist()} for trial in trials]}
+    settings = AuthorsSettings(period=period, policy_trials=policy_trials, trial_s=horizon * period,
+                               particles=particles, first_steps=first_steps, later_steps=later_steps)
+    trials = authors_trials(PeerFolder(peers), seed, settings, Path(log_dir))
+    return {"seed": seed, "trials": [_trial_figures(trial, period) for trial in trials]}
+
+
+def _trial_figures(trial: PeerTrial, period: float) -> dict:
+    """A trial's success, time up [s], mean |x| [m], learning wall and CPU time [s] and final state."""
+    return {**asdict(cartpole_metrics(trial.states, period)), "learn_wall_s": trial.learn_wall_s,
+            "learn_cpu_s": trial.learn_cpu_s, "final_state": trial.states[-1].tolist()}
 
 
 def wilson_interval(successes: int, total: int, z: float = 1.96) -> tuple[float, float]:
@@ -133,11 +167,21 @@ def run(options: BenchOptions) -> BenchReport:
     runs = [Run(f"pilco_seed{k:03d}", {"seed": k, "peers": str(peers.folder), "policy_trials": cfg.policy_trials,
                                        "horizon": cfg.horizon})
             for k in range(options.seeds or cfg.pilco_seeds)]
-    results = run_monte_carlo(runs, pilco_seed_run, Path(options.out) / f"{name}_runs", resume=options.resume,
+    folder = Path(options.out) / f"{name}_runs"
+    results = run_monte_carlo(runs, pilco_seed_run, folder, resume=options.resume,
                               quiet=options.quiet, label="pilco", workers=options.workers, ray=options.ray)
+    authors_runs = [Run(f"authors_seed{k:03d}", {
+        "seed": k, "peers": str(peers.folder), "policy_trials": cfg.policy_trials, "horizon": cfg.horizon,
+        "particles": cfg.authors_particles, "first_steps": cfg.authors_first_steps,
+        "later_steps": cfg.authors_later_steps, "log_dir": str(folder / f"authors_seed{k:03d}_log")})
+        for k in range(cfg.authors_seeds)]
+    authors = run_monte_carlo(authors_runs, authors_seed_run, folder, resume=options.resume, quiet=options.quiet,
+                              label="authors", workers=options.workers, ray=options.ray)
     headline = {"pilco_plant_max_abs_diff": check["pilco_max_abs_diff"],
                 "authors_plant_max_abs_diff": check["authors_max_abs_diff"],
-                **summarise_peer(results, "pilco"), **robogp_figures(Path(cfg.robogp_json))}
+                **summarise_peer(results, "pilco"), **summarise_peer(authors, "authors_mcpilco"),
+                **robogp_figures(Path(cfg.robogp_json))}
     for learner, rates in THESIS.items():
         headline.update({f"thesis_{learner}_success_{s}s": rate for s, rate in zip(EXPERIENCE_S, rates)})
-    return BenchReport(headline=headline, metrics={"plant_check": check, "pilco_runs": results}, config=cfg)
+    return BenchReport(headline=headline, metrics={"plant_check": check, "pilco_runs": results,
+                                                   "authors_runs": authors}, config=cfg)

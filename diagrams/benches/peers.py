@@ -235,3 +235,139 @@ def with_scalar_costs(calc_cost: Callable) -> Callable:
 def _true_states(latent: np.ndarray, order: list[int]) -> np.ndarray:
     """A peer's latent (true) states (T+1, ≥ 4), its `order`, as robogp's (T+1, 4)."""
     return np.asarray(latent, dtype=np.float64)[:, :4][:, np.argsort(order)]
+
+
+@dataclass(frozen=True)
+class AuthorsSettings:
+    """What the authors' MC-PILCO runs with on robogp's protocol; everything else is their
+    ``test_mcpilco_cartpole.py``: period [s], policy trials (after the random one), trial
+    length [s], x0 variance and measurement noise σ (robogp's task), particles, and Adam
+    steps of the first policy trial and of the others."""
+
+    period: float = 0.1
+    policy_trials: int = 4
+    trial_s: float = 3.0
+    x0_variance: float = 0.01
+    noise_std: float = 0.01
+    particles: int = 400
+    first_steps: int = 2000
+    later_steps: int = 4000
+
+
+class DrakeCartpoleSystem:
+    """MC-PILCO's ``Model.rollout`` interface on robogp's Drake cart-pole: the noise is drawn
+    from numpy's global stream, as MC-PILCO draws it; every call's wall and CPU time when it
+    began and ended is kept [s]."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[float, float, float, float]] = []
+
+    def rollout(self, s0: np.ndarray, policy: Callable, T: float, dt: float,
+                noise: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        wall, cpu = time.perf_counter(), time.process_time()
+        steps = int(round(T / dt))
+        states = np.zeros((steps + 1, 4))
+        noisy = np.zeros((steps + 1, 4))
+        inputs = np.zeros((steps + 1, 1))
+        states[0] = s0
+        noisy[0] = s0 + np.random.randn(4) * noise
+        for k in range(steps):
+            inputs[k] = np.asarray(policy(noisy[k], k * dt), dtype=np.float64).ravel()[:1]
+            states[k + 1] = drake_step(states[k], inputs[k], AUTHORS_ORDER)
+            noisy[k + 1] = states[k + 1] + np.random.randn(4) * noise
+        inputs[-1] = np.asarray(policy(noisy[-1], T), dtype=np.float64).ravel()[:1]
+        self.calls.append((wall, cpu, time.perf_counter(), time.process_time()))
+        return noisy, inputs, states
+
+
+def authors_trials(peers: PeerFolder, seed: int, settings: AuthorsSettings, log_dir: Path) -> list[PeerTrial]:
+    """The authors' MC-PILCO (``test_mcpilco_cartpole.py``'s model, policy, cost and
+    optimiser) on robogp's Drake cart-pole under `settings`; torch and numpy seeded with
+    `seed` as that script seeds them; its logs in `log_dir`."""
+    import torch
+
+    torch.set_num_threads(1)
+    with peers.importable(peers.authors):
+        likelihood = importlib.import_module("gpr_lib.Likelihood.Gaussian_likelihood")
+        importlib.import_module("gpr_lib.Utils.Parameters_covariance_functions")   # its GPs read it
+        learning = importlib.import_module("model_learning.Model_learning")
+        costs = importlib.import_module("policy_learning.Cost_function")
+        mcpilco = importlib.import_module("policy_learning.MC_PILCO")
+        policies = importlib.import_module("policy_learning.Policy")
+        torch.manual_seed(seed)
+        np.random.seed(seed)
+        log_dir.mkdir(parents=True, exist_ok=True)
+        learner = mcpilco.MC_PILCO(**_authors_init(settings, learning, policies, costs, str(log_dir)))
+        system = DrakeCartpoleSystem()
+        learner.system = system
+        quiet = open(os.devnull, "w")      # the peer prints every optimisation step
+        with quiet, redirect_stdout(quiet):
+            learner.reinforce(**_authors_reinforce(settings, likelihood))
+    trials = []
+    for k, states in enumerate(learner.noiseless_states_history):
+        wall = cpu = 0.0
+        if k:                               # the learning between the previous rollout's end and this one's start
+            wall = system.calls[k][0] - system.calls[k - 1][2]
+            cpu = system.calls[k][1] - system.calls[k - 1][3]
+        trials.append(PeerTrial(_true_states(states, AUTHORS_ORDER), wall, cpu))
+    return trials
+
+
+def _authors_init(settings: AuthorsSettings, learning: types.ModuleType, policies: types.ModuleType,
+                  costs: types.ModuleType, log_path: str) -> dict:
+    """MC_PILCO's constructor arguments as ``test_mcpilco_cartpole.py`` sets them, with the
+    protocol's period and noise."""
+    import torch
+
+    dtype, device, u_max, gp_inputs, basis = torch.float64, torch.device("cpu"), 10.0, 6, 200
+    rbf = {"active_dims": np.arange(gp_inputs), "lengthscales_init": np.ones(gp_inputs),
+           "flg_train_lengthscales": True, "lambda_init": np.ones(1), "flg_train_lambda": False,
+           "sigma_n_init": np.ones(1), "flg_train_sigma_n": True, "sigma_n_num": None, "dtype": dtype,
+           "device": device}
+    mpk = {"active_dims": np.arange(gp_inputs), "poly_deg": 2,
+           "Sigma_pos_par_init_list": [np.ones(gp_inputs + 1), np.ones(2 * gp_inputs)],
+           "flg_train_Sigma_pos_par_list": [True, True], "dtype": dtype, "device": device}
+    model = {"num_gp": 2, "angle_indeces": [2], "not_angle_indeces": [0, 1, 3], "T_sampling": settings.period,
+             "vel_indeces": [1, 3], "not_vel_indeces": [0, 2], "device": device, "dtype": dtype,
+             "approximation_mode": "SOD",
+             "approximation_dict": {"SOD_threshold_mode": "relative", "SOD_threshold": 0.5,
+                                    "flg_SOD_permutation": False},
+             "init_dict_list": [[rbf, mpk]] * 2}
+    angles = np.pi * 2 * (np.random.rand(basis, 1) - 0.5)
+    others = np.pi * 2 * (np.random.rand(basis, 3) - 0.5)
+    policy = {"state_dim": 4, "input_dim": 1, "angle_indices": np.array([2]), "non_angle_indices": np.array([0, 1, 3]),
+              "u_max": u_max, "num_basis": basis,
+              "centers_init": np.concatenate([others, np.cos(angles), np.sin(angles)], 1),
+              "lengthscales_init": np.ones(5), "weight_init": u_max * (np.random.rand(1, basis) - 0.5),
+              "flg_squash": True, "flg_drop": True, "dtype": dtype, "device": device}
+    cost = {"pos_index": 0, "angle_index": 2, "target_state": torch.tensor([np.pi, 0.0], dtype=dtype),
+            "lengthscales": torch.tensor([3.0, 1.0], dtype=dtype)}
+    return {"T_sampling": settings.period, "state_dim": 4, "input_dim": 1, "f_sim": None,
+            "std_meas_noise": settings.noise_std * np.ones(4), "f_model_learning":
+            learning.Speed_Model_learning_RBF_MPK_angle_state, "model_learning_par": model,
+            "f_rand_exploration_policy": policies.Random_exploration,
+            "rand_exploration_policy_par": {"state_dim": 4, "input_dim": 1, "u_max": u_max, "dtype": dtype,
+                                            "device": device},
+            "f_control_policy": policies.Sum_of_gaussians_with_angles, "control_policy_par": policy,
+            "f_cost_function": costs.Cart_pole_cost, "cost_function_par": cost, "log_path": log_path,
+            "dtype": dtype, "device": device}
+
+
+def _authors_reinforce(settings: AuthorsSettings, likelihood: types.ModuleType) -> dict:
+    """``MC_PILCO.reinforce``'s arguments as ``test_mcpilco_cartpole.py`` sets them, with the
+    protocol's trials, lengths and initial distribution."""
+    trials = settings.policy_trials
+    model_options = {"f_optimizer": "lambda p : torch.optim.Adam(p, lr = 0.01)",
+                     "criterion": likelihood.Marginal_log_likelihood, "N_epoch": 1501, "N_epoch_print": 500}
+    policy_options = {"num_particles": settings.particles,
+                      "opt_steps_list": [settings.first_steps] + [settings.later_steps] * (trials - 1),
+                      "lr_list": [0.01] * trials, "f_optimizer": "lambda p, lr : torch.optim.Adam(p, lr)",
+                      "num_step_print": 100, "p_dropout_list": [0.25] * trials, "p_drop_reduction": 0.25 / 2,
+                      "alpha_diff_cost": 0.99, "min_diff_cost": 0.08, "num_min_diff_cost": 200, "min_step": 200,
+                      "lr_min": 0.0025,
+                      "policy_reinit_dict": {"lenghtscales_par": np.ones(5),
+                                             "centers_par": np.array([np.pi, np.pi, np.pi, 1.0, 1.0]),
+                                             "weight_par": 10.0}}
+    return {"initial_state": np.zeros(4), "initial_state_var": settings.x0_variance * np.ones(4),
+            "T_exploration": settings.trial_s, "T_control": settings.trial_s, "num_trials": trials,
+            "model_optimization_opt_list": [model_options] * 2, "policy_optimization_dict": policy_options}
