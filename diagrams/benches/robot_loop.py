@@ -12,8 +12,9 @@ the signal, taken by this process, to the controller's `valid` 0 (stale episodes
 robot-sim's brake (its trip), all on the machine's monotonic clock (`time.perf_counter`).
 The tracking RMSE of the realtime run (|q_r − q| over the joints, from 1 s after the first
 command to the push, while the task runs: the bench resumes the controller every second,
-as an operator after a false collision) is set against the same reference and models in
-one `Simulator` (`robot_loop.in_process`, the reaction off) over the same span. Round
+as an operator after a false collision, and the RESUME_SETTLE_S after each hold are left
+out) is set against the same reference and models in one `Simulator`
+(`robot_loop.in_process`, the reaction off, so never holding) over the same span. Round
 trips and command ages come from the robot-sim (status sent → its command handled; the
 command's age when the plant step applies it), step times from the controller (status received → command published); the
 load average is read at the start and the end. The machine may be shared: the
@@ -35,6 +36,7 @@ from robogp.diagrams.benches.harness import BenchOptions, BenchReport, bench_con
 
 NAMESPACE = "robogp_bench"
 TRACKING_SKIP_S = 1.0          # s after the first command before the tracking counts (both runs)
+RESUME_SETTLE_S = 0.5          # s after a hold ends that the tracking leaves out (the arm comes back)
 GROUP = "239.241.129.92"
 
 
@@ -226,10 +228,13 @@ def _ensure_models(cfg: RobotLoopBenchConfig) -> dict:
 
 def tracking(records: dict, start: float, end: float) -> float:
     """RMSE [rad] over the joints of |q_r − q| at the controller's cycles with a status
-    time in [start, end) while the task runs (not holding)."""
+    time in [start, end) while the task runs: not holding, and not within RESUME_SETTLE_S
+    after a hold ends (the one-Simulator run it is set against never holds)."""
     time_s = records["status_time"]
-    window = (np.isfinite(time_s) & (time_s >= start) & (time_s < end) & (records["reacting"] < 0.5)
-              & (records["armed"] > 0.5))
+    holding = records["reacting"] > 0.5
+    window = (np.isfinite(time_s) & (time_s >= start) & (time_s < end) & ~holding & (records["armed"] > 0.5))
+    for resumed in time_s[np.flatnonzero(holding[:-1] & ~holding[1:]) + 1]:
+        window &= ~((time_s >= resumed) & (time_s < resumed + RESUME_SETTLE_S))
     return float(np.sqrt(records["error_sq"][window].mean() / 6)) if window.any() else float("nan")
 
 

@@ -15,20 +15,25 @@ Diagram's time never goes back, e.g. when the robot restarts) and publishes the
 command; a jump of more than RESYNC_S (the first status, a stall) moves the Diagrams'
 time there instead of stepping through it. The blocks update every status period, the
 monitor at the demo's monitor period with `measurement_time` the status time and
-`max_age` = `stale_ms`.
+`max_age` = `stale_ms`. The monitor's Diagram steps after the command, in a child process
+(`monitor_link.MonitorProcess`, the default) or in the loop (`InlineMonitor`); the
+reaction reads its newest answer.
 
 When no status has come for `stale_ms`, each poll advances the Diagram by the wall time
-elapsed since the last status: the monitor's age check then sets `valid` 0 and
-`collision` 1, the reaction holds (the demo's reflex about where the arm was), and the
-hold command is published. A status that fails its check (`decode_status`: NaN, the
-wrong num_joints) is dropped and counted; that cycle advances one period with the last
-good status, recorded with `valid` 0, and `measurement_time` NaN until the monitor's next
-update, whose `valid` is then 0 too (collision 1: the reaction holds). Control resumes only on `resume` (a message on
-RESUME_CHANNEL or SIGUSR1), never by a timer; the reference then carries on from where
-it was when the hold began. The first statuses only run the Diagrams (the robot brakes
-until the first command): after `arm_cycles` the reference is made from the arm's q (it
-starts ARM_LEAD_S later: the demo's way-points through the demo's reference filter, then a
-rest at the last one), after as many again the commands begin.
+elapsed since the last status: the monitor's age check sets `valid` 0 and `collision` 1
+(the loop applies it at once, not waiting for the monitor's next update), the reaction
+holds (the demo's reflex about where the arm was), and the hold command is published.
+A status that fails its check (`decode_status`: NaN, the wrong num_joints) is dropped and
+counted; that cycle advances one period with the last good status, recorded with `valid`
+0, and `measurement_time` NaN until the monitor's next update, whose `valid` is then 0 too
+(collision 1: the reaction holds). Control resumes only on `resume` (a message on
+RESUME_CHANNEL or SIGUSR1), never by a timer (a resume while nothing holds is dropped);
+the reference then carries on from where it was when the hold began. The reaction sees
+the monitor's collision from the first command on (before it, the robot's brake holds).
+The first statuses only run the Diagrams (the robot brakes until the first command):
+after `arm_cycles` the reference is made from the arm's q (it starts ARM_LEAD_S later:
+the demo's way-points through the demo's reference filter, then a rest at the last one),
+after as many again the commands begin.
 """
 
 from __future__ import annotations
@@ -70,7 +75,7 @@ from robogp.diagrams.robot_loop.messages import (
     decode_status,
 )
 from robogp.diagrams.robot_loop.monitor_link import InlineMonitor, MonitorPorts, MonitorProcess
-from robogp.diagrams.robot_loop.setup import realtime_priority
+from robogp.diagrams.robot_loop.setup import faults_since, page_faults, realtime_priority
 from robogp.models.collision import CurrentMonitor, GravityCompensation, HeldMonitor, StepPredictor
 from robogp.models.kinematics.waypoints import waypoint_trajectory
 from robogp.models.trajectories import QuinticWaypoints
@@ -298,6 +303,7 @@ class Controller:
             "armed", "error_sq")}
         self.stale_episodes: list[dict] = []
         self.realtime: dict = {}
+        self._faults_start: dict[str, int] | None = None
         self._inbox: list[tuple[bytes, float]] = []
         self._offset = 0.0                  # s: Diagram time − status time
         self._last: tuple[float, float] | None = None      # (Diagram time, wall time) of the last good status
@@ -426,8 +432,9 @@ class Controller:
         measured = self._last[0] if self._last is not None else math.nan
         if self.time <= self._nan_until + 1e-9:
             measured = math.nan
-        self._monitor_latest = self.monitor.latest()
-        self._ports["collision"].FixValue(self.context, self.output("collision"))
+        self._monitor_latest = self._monitor_output(stale)
+        commanding = self.counts["commands_sent"] > 0      # before: the robot's own brake holds it
+        self._ports["collision"].FixValue(self.context, self.output("collision") if commanding else [0.0])
         if self._reference is not None:
             value = reference_at(self._reference, target - self._reference_start)
             self._ports["reference"].FixValue(self.context, value)
@@ -448,7 +455,7 @@ class Controller:
         sent = self.clock()
         reference = self.output("reference")
         self.monitor.submit(target, self._status_value, self._status_bytes, reference, measured)
-        self._monitor_latest = self.monitor.latest()
+        self._monitor_latest = self._monitor_output(stale)
         now = self.clock()
         valid, collision = self.output("valid")[0] if message_valid else 0.0, self.output("collision")[0]
         reacting = self.output("reacting")[0] > 0.5
@@ -463,6 +470,12 @@ class Controller:
                             ("error_sq", float(np.sum((reference[:self.n] - x[:self.n]) ** 2)))):
             self.records[name].append(value)
 
+    def _monitor_output(self, stale: bool) -> tuple[float, float]:
+        """The monitor's newest (valid, collision); in a stale cycle (0, 1) at once: the
+        monitor's own age check, which its next update (and the child's answer) would give
+        a few ms later."""
+        return (0.0, 1.0) if stale else self.monitor.latest()
+
     def _resync(self, target: float) -> None:
         """Both Diagrams moved to one period before `target` [s] without the events between
         (the first status, or a gap longer than RESYNC_S): a long AdvanceTo would fall
@@ -475,6 +488,8 @@ class Controller:
     def _track_hold(self, was_reacting: bool, reacting: bool) -> None:
         """Notes when a hold begins; when the task comes back, the reference is shifted by
         the hold's length (it carries on from where it was) and the resume command is spent."""
+        if not (reacting or was_reacting):
+            self._resume = False                           # a resume with no hold to end is spent
         if reacting and not was_reacting:
             self._hold_start = self.time
         elif was_reacting and not reacting:
@@ -497,6 +512,7 @@ class Controller:
         signal.signal(signal.SIGUSR1, self.request_resume)
         with realtime_priority(self.config.realtime_priority, self.config.cpu) as state:
             self.realtime = dict(state)
+            self._faults_start = page_faults()
             try:
                 if self._first_status(self.clock() + self.config.wait_s):
                     deadline = self.clock() + self.config.wait_s
@@ -542,6 +558,7 @@ class Controller:
         valid = np.asarray(self.records["valid"])
         return {**self.counts, "drop_reasons": self.drop_reasons, "step_us": spread(self.records["step_us"]),
                 "monitor": {"process": self.config.monitor_process, "overruns": self.monitor.overruns},
+                "page_faults_in_loop": faults_since(self._faults_start) if self._faults_start else None,
                 "cycle_us": spread(self.records["cycle_us"]),
                 "valid_fraction": float((valid > 0.5).mean()) if valid.size else None,
                 "stale_episodes": self.stale_episodes, "realtime": self.realtime, "config": asdict(self.config),

@@ -64,6 +64,7 @@ from robogp.diagrams.robot_loop.messages import (
     decode_command,
     open_lcm,
 )
+from robogp.diagrams.robot_loop.setup import faults_since, page_faults
 from robogp.models.collision.reaction import GravityCompensation, Reflex
 from robogp.systems.command_watchdog import BRAKED, RUNNING, CommandWatchdog
 
@@ -214,6 +215,7 @@ class RobotSim:
         self.command_age_ms: list[float] = []
         self.step_us: list[float] = []
         self.trip: dict | None = None
+        self._faults_start: dict[str, int] | None = None
         self.push: Push | None = None
         self.first_command_s: float | None = None
         self._latest = None                          # the newest valid command
@@ -344,6 +346,7 @@ class RobotSim:
         self.simulator.ResetStatistics()             # its real-time pacing and the loop's wall clock agree
         period, origin = self.config.period, self.clock() - self.time
         self._loop_start = None
+        self._faults_start = page_faults()
         for name in (signal.SIGTERM, signal.SIGINT):
             signal.signal(name, self.stop)
         while not self._stop and not self._done():
@@ -383,7 +386,8 @@ class RobotSim:
                 "watchdog": {"mode": self.mode, "running": self.mode == RUNNING, "trip": self.trip},
                 "first_command_s": self.first_command_s, "simulated_s": self.time,
                 "push": None if self.push is None else asdict(self.push), "config": asdict(self.config),
-                "robot": self.robot.name, "joints": self.n}
+                "robot": self.robot.name, "joints": self.n,
+                "page_faults_in_loop": faults_since(self._faults_start) if self._faults_start else None}
 
 
 def check_channel_free(url: str, listen_s: float = 0.05) -> None:

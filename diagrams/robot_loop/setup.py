@@ -7,6 +7,7 @@ import ctypes
 import gc
 import json
 import os
+import resource
 import sys
 from contextlib import contextmanager
 from pathlib import Path
@@ -23,6 +24,7 @@ from robogp.diagrams.robot_loop.messages import RobotLoopError
 
 DEFAULT_MODELS_ROOT = Path("results")
 FIFO_PRIORITY = 50
+MCL_CURRENT, MCL_FUTURE = 1, 2           # mlockall's flags (Linux)
 
 
 def loop_robot(robot: str | Path = "ur10", config: RobotDemoConfig | None = None) -> tuple[DemoRobot, RobotDemoConfig]:
@@ -82,13 +84,37 @@ def single_threaded_math() -> list[str]:
     return done
 
 
+def page_faults() -> dict[str, int]:
+    """This process's page faults so far: major (read from disk) and minor."""
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return {"major": usage.ru_majflt, "minor": usage.ru_minflt}
+
+
+def faults_since(start: dict[str, int]) -> dict[str, int]:
+    """The page faults since `start` (a `page_faults`)."""
+    return {name: count - start[name] for name, count in page_faults().items()}
+
+
+def lock_memory() -> bool:
+    """mlockall(MCL_CURRENT | MCL_FUTURE) where permitted (a warning on stderr where not);
+    returns whether it was."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0:
+        return True
+    error = ctypes.get_errno()
+    print(f"robogp: warning: memory not locked (mlockall: {os.strerror(error)})", file=sys.stderr)
+    return False
+
+
 @contextmanager
 def realtime_priority(enabled: bool, cpu: int) -> Iterator[dict]:
     """With `enabled`: every thread of the process (LCM's receive thread too) at SCHED_FIFO
     (priority FIFO_PRIORITY) where permitted, pinned to `cpu` (the last allowed core where
-    it is not allowed), the garbage collector frozen and off; where not permitted it warns
-    on stderr and runs without. Yields what was set."""
-    state = {"requested": bool(enabled), "sched_fifo": False, "cpu": None, "gc_frozen": False, "warning": None}
+    it is not allowed), its memory locked (mlockall: no page of it is reclaimed and faulted
+    back in during the loop), the garbage collector frozen and off; where not permitted it
+    warns on stderr and runs without. Yields what was set."""
+    state = {"requested": bool(enabled), "sched_fifo": False, "cpu": None, "memory_locked": False,
+             "gc_frozen": False, "warning": None}
     if not enabled:
         yield state
         return
@@ -109,6 +135,7 @@ def realtime_priority(enabled: bool, cpu: int) -> Iterator[dict]:
         state["warning"] = f"real-time priority not permitted ({error}); running without SCHED_FIFO"
         print(f"robogp: warning: {state['warning']}", file=sys.stderr)
     state["threads"] = len(threads)
+    state["memory_locked"] = lock_memory()
     gc.collect()
     gc.freeze()
     gc.disable()
@@ -116,6 +143,8 @@ def realtime_priority(enabled: bool, cpu: int) -> Iterator[dict]:
     try:
         yield state
     finally:
+        if state["memory_locked"]:
+            ctypes.CDLL(None).munlockall()
         gc.enable()
         gc.unfreeze()
         for tid, (policy, param, cpus) in previous.items():
