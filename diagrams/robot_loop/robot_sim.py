@@ -383,6 +383,7 @@ class RobotSim:
                     self.counts["cycles_without_fresh_command"] / cycles if cycles else None),
                 "round_trip_ms": spread(self.round_trip_ms), "command_age_ms": spread(self.command_age_ms),
                 "plant_step_us": spread(self.step_us),
+                "plant_step_max_at_s": self.config.period * int(np.argmax(self.step_us)) if self.step_us else None,
                 "watchdog": {"mode": self.mode, "running": self.mode == RUNNING, "trip": self.trip},
                 "first_command_s": self.first_command_s, "simulated_s": self.time,
                 "push": None if self.push is None else asdict(self.push), "config": asdict(self.config),
