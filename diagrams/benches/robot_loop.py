@@ -193,13 +193,17 @@ def robot_kill_trials(ns: Namespace, folder: Path, cfg: RobotLoopBenchConfig) ->
 
 
 def control_kill_trials(ns: Namespace, folder: Path, cfg: RobotLoopBenchConfig) -> dict:
-    """`trials` fresh pairs, one after the other (each on its own port; two live loops at
-    SCHED_FIFO would share the cores), the controller SIGKILLed once the loop runs.
-    Detection [ms]: the kill → the robot-sim's brake."""
-    detections, ages = [], []
-    for trial in range(cfg.trials):
-        pair = folder / f"pair_{trial}"
-        sim, control = _pair(ns, pair, cfg.port + 1 + trial, 600.0, cfg, realtime=True, control_duration=600.0)
+    """Fresh pairs, one after the other (each on its own port; two live loops at SCHED_FIFO
+    would share the cores), the controller SIGKILLed once the loop runs, until `trials`
+    kills are measured (at most twice as many pairs). Detection [ms]: the kill → the
+    robot-sim's brake. A pair whose robot braked before the kill is a false trip: counted,
+    with the plant time from its first command to the trip [s], and replaced."""
+    detections, ages, false_trips = [], [], []
+    for attempt in range(2 * cfg.trials):
+        if len(detections) == cfg.trials:
+            break
+        pair = folder / f"pair_{attempt}"
+        sim, control = _pair(ns, pair, cfg.port + 1 + attempt, 600.0, cfg, realtime=True, control_duration=600.0)
         _wait_json(pair / "sim" / "robot-sim.json", cfg.start_timeout, sim)
         time.sleep(0.5)
         killed = time.perf_counter()
@@ -207,11 +211,14 @@ def control_kill_trials(ns: Namespace, folder: Path, cfg: RobotLoopBenchConfig) 
         control.wait()
         time.sleep(0.2)
         _stop(sim)
-        trip = json.loads((pair / "sim" / "robot-sim.json").read_text())["watchdog"]["trip"]
-        braked_after_kill = trip is not None and trip["wall_s"] >= killed
-        detections.append(1e3 * (trip["wall_s"] - killed) if braked_after_kill else None)   # None: a miss
+        document = json.loads((pair / "sim" / "robot-sim.json").read_text())
+        trip = document["watchdog"]["trip"]
+        if trip is not None and trip["wall_s"] < killed:
+            false_trips.append(trip["time_s"] - document["first_command_s"])
+            continue
+        detections.append(1e3 * (trip["wall_s"] - killed) if trip is not None else None)   # None: a miss
         ages.append(None if trip is None else trip["command_age_ms"])
-    return {"detect_ms": detections, "command_age_at_trip_ms": ages}
+    return {"detect_ms": detections, "command_age_at_trip_ms": ages, "false_trips_after_first_command_s": false_trips}
 
 
 def _ensure_models(cfg: RobotLoopBenchConfig) -> dict:
@@ -328,6 +335,8 @@ def headline(metrics: dict) -> dict:
             "kill_detect_ms_max": _max(kills),
             "robot_kill_detect_ms_max": _max(metrics["robot_kills"]["detect_ms"]),
             "control_kill_detect_ms_max": _max(metrics["control_kills"]["detect_ms"]),
+            "control_kills_measured": len(metrics["control_kills"]["detect_ms"]),
+            "control_kill_pairs_false_trips": len(metrics["control_kills"]["false_trips_after_first_command_s"]),
             "tracking_rmse_ratio_to_in_process": rt["tracking_rmse_rad"] / metrics["in_process"]["tracking_rmse_rad"],
             "tracking_rmse_rad": rt["tracking_rmse_rad"],
             "in_process_tracking_rmse_rad": metrics["in_process"]["tracking_rmse_rad"],
