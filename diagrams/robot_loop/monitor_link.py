@@ -19,7 +19,6 @@ A request is under PIPE_BUF bytes, so that it is written whole or not at all.
 
 from __future__ import annotations
 
-import ctypes
 import math
 import os
 import select
@@ -32,7 +31,6 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import InputPort, OutputPort
 from pydrake.systems.lcm import _Serializer_
 
-MADV_POPULATE_WRITE = 23          # madvise's advice (Linux ≥ 5.14): write-fault a range in, breaking copy-on-write
 REQUEST = struct.Struct("<dddI")
 ANSWER = struct.Struct("<ddd")
 CHILD_PRIORITY_DROP = 1            # the child's SCHED_FIFO priority is the parent's minus this
@@ -183,7 +181,6 @@ class MonitorProcess:
             os._exit(code)
         os.close(request_read)
         os.close(answer_write)
-        break_copy_on_write()
         os.set_blocking(request_write, False)
         os.set_blocking(answer_read, False)
         self.pid, self._requests, self._answers = pid, request_write, answer_read
@@ -199,25 +196,6 @@ class MonitorProcess:
         except ChildProcessError:
             pass
         self.pid = None
-
-
-def break_copy_on_write() -> int:
-    """Write-faults in every private writable mapping of this process (MADV_POPULATE_WRITE)
-    right after a fork, so that the pages it shares with the child are copied now, not one
-    by one at the first write to each in the loop (a burst of such faults can hold a cycle
-    for milliseconds). Returns the bytes populated; mappings the kernel refuses are skipped."""
-    libc = ctypes.CDLL(None, use_errno=True)
-    libc.madvise.argtypes = (ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int)
-    populated = 0
-    with open("/proc/self/maps") as maps:
-        ranges = [line.split()[:2] for line in maps]
-    for span, permissions in ranges:
-        if permissions != "rw-p":
-            continue
-        start, end = (int(bound, 16) for bound in span.split("-"))
-        if libc.madvise(start, end - start, MADV_POPULATE_WRITE) == 0:
-            populated += end - start
-    return populated
 
 
 def _lower_priority() -> None:
