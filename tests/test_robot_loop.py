@@ -290,7 +290,6 @@ def _namespace_reason() -> str | None:
 NAMESPACE_REASON = _namespace_reason()
 
 
-@pytest.mark.slow
 @pytest.mark.skipif(NAMESPACE_REASON is not None, reason=str(NAMESPACE_REASON))
 def test_two_processes_over_udpm_in_a_namespace_run_brake_and_refuse_a_second_robot(loop_setup, demo_run, tmp_path):
     _, out, _, _ = demo_run

@@ -379,6 +379,8 @@ def robot_loop(h: dict) -> list[Row]:
                 at_most=10.0, headline=True),
             row("process killed: detected after, max of the kills each way", h["kill_detect_ms_max"], "ms",
                 at_most=15.0),
+            *([row("controller-kill pairs whose robot braked before the kill (replaced)",
+                   h["control_kill_pairs_false_trips"])] if _has(h, "control_kill_pairs_false_trips") else []),
             row("tracking RMSE over one process's", h["tracking_rmse_ratio_to_in_process"], "x", at_most=1.2),
             row("push detected", h["push_detected"]),
             row("push detection delay", h["push_delay_ms"], "ms", at_most=30.0)]

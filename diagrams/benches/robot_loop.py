@@ -7,7 +7,8 @@ udpm://239.241.129.92 inside a private network namespace that has loopback alone
 first command); the same once at normal priority. Then the faults, each `trials` times:
 the robot-sim paused (SIGSTOP for `pause_ms`, then SIGCONT and a resume) under one
 controller; the robot-sim killed (SIGKILL) and started again under one controller; the
-controller killed, each time in a fresh pair (the brake latches). Detection times run from
+controller killed, each time in a fresh pair (the brake latches; a pair whose robot braked
+before the kill is counted as a false trip and replaced). Detection times run from
 the signal, taken by this process, to the controller's `valid` 0 (stale episodes) or the
 robot-sim's brake (its trip), all on the machine's monotonic clock (`time.perf_counter`).
 The tracking RMSE of the realtime run (|q_r − q| over the joints, from 1 s after the first
