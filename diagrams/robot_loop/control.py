@@ -251,9 +251,9 @@ def reference_at(reference: FilteredTrajectory, t: float) -> np.ndarray:
     before it starts, its last, at rest, after it ends)."""
     k = int(math.floor(t / reference.period + 1e-9))
     if k >= len(reference.q):
-        return np.r_[reference.q[-1], np.zeros(2 * reference.num_joints)]
+        return np.concatenate((reference.q[-1], np.zeros(2 * reference.num_joints)))
     k = max(k, 0)
-    return np.r_[reference.q[k], reference.qd[k], reference.qdd[k]]
+    return np.concatenate((reference.q[k], reference.qd[k], reference.qdd[k]))
 
 
 def loop_reference(robot: DemoRobot, demo: RobotDemoConfig, q0: np.ndarray, start: float) -> PiecewisePolynomial:

@@ -90,6 +90,12 @@ def decode_status(data: bytes, num_joints: int) -> tuple[lcmt_iiwa_status | None
         return None, f"undecodable ({error})"
     if message.num_joints != num_joints:
         return None, f"num_joints {message.num_joints}, expected {num_joints}"
+    try:                                    # one array for the check of every field (a cycle's budget)
+        values = np.array([getattr(message, name) for name in STATUS_FIELDS], dtype=np.float64)
+        if values.shape == (len(STATUS_FIELDS), num_joints) and np.isfinite(values).all():
+            return message, None
+    except ValueError:                      # fields of different lengths
+        pass
     for name in STATUS_FIELDS:
         values = np.asarray(getattr(message, name), dtype=np.float64)
         if values.shape != (num_joints,) or not np.isfinite(values).all():
