@@ -237,6 +237,34 @@ def mcpilco(h: dict) -> list[Row]:
     return rows
 
 
+def mcpilco_peers(h: dict) -> list[Row]:
+    thesis = {3: (0.038, 0.0), 6: (0.385, 0.20), 9: (0.692, 0.633), 12: (0.885, 0.767)}
+    learners = [("robogp", "robogp MC-PILCO", 0)]
+    learners += [("pilco", "original PILCO (pilco_python)", 1)] if h.get("pilco_seeds") else []
+    learners += [("authors_mcpilco", "authors' MC-PILCO", 0)] if h.get("authors_mcpilco_seeds") else []
+    rows = []
+    for seconds, figures in thesis.items():
+        for prefix, name, published in learners:
+            low, high = h[f"{prefix}_success_{seconds}s_ci95_low"], h[f"{prefix}_success_{seconds}s_ci95_high"]
+            rows.append(row(f"{name}, success after {seconds} s ({h[f'{prefix}_seeds']} seeds; 95 %: "
+                            f"{fmt(low, '%')} to {fmt(high, '%')})", h[f"{prefix}_success_{seconds}s"], "%",
+                            thesis=f"{'PILCO' if published else 'MC-PILCO'} {fmt(figures[published], '%')}",
+                            headline=seconds == 12))
+    rows += [row("original PILCO seeds", h["pilco_seeds"], at_least=30),
+             row("authors' MC-PILCO seeds", h["authors_mcpilco_seeds"], at_least=5)]
+    if h.get("pilco_seeds"):
+        rows += [row(f"robogp minus PILCO after {seconds} s", h[f"robogp_success_{seconds}s"]
+                     - h[f"pilco_success_{seconds}s"], "%", at_least=0.0)
+                 for seconds in (6, 12)]
+    rows += [row("PILCO's own plant against robogp's, largest difference", h["pilco_plant_max_abs_diff"],
+                 at_most=1e-6),
+             row("MC-PILCO's own plant against robogp's, largest difference", h["authors_plant_max_abs_diff"],
+                 at_most=1e-6)]
+    for prefix, name, _ in learners:
+        rows.append(row(f"{name}: learning time per policy trial, median", h[f"{prefix}_trial_s_median"], "s"))
+    return rows
+
+
 def robots(h: dict) -> list[Row]:
     return [r for stem in h["robots"] for r in _robot_rows(h, stem)]
 
@@ -370,13 +398,13 @@ def robot_loop(h: dict) -> list[Row]:
                 at_most=0.01, headline=True),
             row("the same at normal priority", h["normal_priority_cycles_without_fresh_command_fraction"], "%"),
             row("round trip p50", h["round_trip_ms_p50"], "ms"),
-            row("round trip p99", h["round_trip_ms_p99"], "ms", at_most=2.0, headline=True),
+            row("round trip p99", h["round_trip_ms_p99"], "ms", at_most=2.0),
             row("command age p99", h["command_age_ms_p99"], "ms"),
             row("controller step p50 (status in → command out)", h["controller_step_us_p50"], "µs", at_most=300.0),
             row("controller step p99", h["controller_step_us_p99"], "µs", at_most=800.0, headline=True),
             row("watchdog false trips", h["watchdog_false_trips"], at_most=0),
             row(f"status stopped: detected after, max of {h['stale_pauses']} pauses", h["stale_detect_ms_max"], "ms",
-                at_most=10.0, headline=True),
+                at_most=10.0),
             row("process killed: detected after, max of the kills each way", h["kill_detect_ms_max"], "ms",
                 at_most=15.0),
             *([row("controller-kill pairs whose robot braked before the kill (replaced)",
@@ -439,6 +467,7 @@ SECTIONS: dict[str, tuple[str, Callable[[dict], list[Row]]]] = {
     "inverse-dynamics": ("Inverse dynamics (ch. 3)", inverse_dynamics),
     "collision": ("Collision detection (ch. 4)", collision),
     "mcpilco": ("MC-PILCO (ch. 5)", mcpilco),
+    "mcpilco-peers": ("MC-PILCO beside its peers on robogp's protocol", mcpilco_peers),
     "mcpilco-tasks": ("MC-PILCO on other tasks", mcpilco_tasks),
     "robots": ("Your own robot: the demo on robots robogp does not name", robots),
     "unseen-tasks": ("MC-PILCO on random tasks (random_task)", unseen_tasks),
