@@ -162,7 +162,7 @@ def test_bench_headline_counts_success_as_a_fraction_per_experience_time():
     assert head["time_up_12s"] == 1.5 and head["trial_opt_s_max"] == 40.0
     assert head["opt_step_cpu_s_median"] == 0.1 and head["trial_opt_cpu_s_max"] == 20.0
     assert head["model_rmse_rbf_mpk"] == pytest.approx(0.15) and head["model_rmse_rbf"] == pytest.approx(0.35)
-    assert np.isnan(head["pilco_success_12s"])
+    assert np.isnan(head["torchrl_pilco_success_12s"])
     assert head["opt_step_s_median"] == head["opt_step_s_median_in_sweep"] == 0.2
     assert np.isnan(head["trial_opt_idle_s"])
     metrics["idle_timing"], metrics["idle_longest_trial"] = {"step_s_median": 0.05}, {"wall_s": 30.0}
@@ -179,8 +179,8 @@ def test_bench_headline_reports_the_pilco_peer_on_the_same_experience_times(tmp_
     peers = [_seed_result([False, False, True, True]), _seed_result([False, False, False, True])]
     metrics["pilco"] = {"experience": experience_table(peers), "seeds_ok": 2, "failed": []}
     head = headline(metrics, BenchOptions())
-    assert head["pilco_seeds"] == 2
-    assert [head[f"pilco_success_{t}s"] for t in (3, 6, 9, 12)] == [0.0, 0.0, 0.5, 1.0]
+    assert head["torchrl_pilco_seeds"] == 2
+    assert [head[f"torchrl_pilco_success_{t}s"] for t in (3, 6, 9, 12)] == [0.0, 0.0, 0.5, 1.0]
     assert plot_experience(metrics, tmp_path / "experience.png").stat().st_size > 0
 
 

@@ -284,12 +284,12 @@ def headline(metrics: dict, options: BenchOptions) -> dict:
         head[f"time_up_{seconds}s"] = group.get("time_up_mean", math.nan)
         head[f"cart_distance_{seconds}s"] = group.get("cart_distance_mean", math.nan)
     pilco = metrics.get("pilco", {"experience": {}, "seeds_ok": 0})
-    head["pilco_seeds"] = pilco["seeds_ok"]
+    head["torchrl_pilco_seeds"] = pilco["seeds_ok"]
     for seconds in (3, 6, 9, 12):
         group = pilco["experience"].get(f"{seconds:g}", {})
-        head[f"pilco_success_{seconds}s"] = group.get("success_percent", math.nan) / 100.0
-        head[f"pilco_time_up_{seconds}s"] = group.get("time_up_mean", math.nan)
-        head[f"pilco_cart_distance_{seconds}s"] = group.get("cart_distance_mean", math.nan)
+        head[f"torchrl_pilco_success_{seconds}s"] = group.get("success_percent", math.nan) / 100.0
+        head[f"torchrl_pilco_time_up_{seconds}s"] = group.get("time_up_mean", math.nan)
+        head[f"torchrl_pilco_cart_distance_{seconds}s"] = group.get("cart_distance_mean", math.nan)
     steps = metrics["opt_step_s_median_per_seed"]
     head["opt_step_s_median_in_sweep"] = float(np.median(steps)) if steps else math.nan
     head["opt_step_s_median"] = metrics.get("idle_timing", {}).get("step_s_median",

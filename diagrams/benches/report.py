@@ -225,8 +225,8 @@ def mcpilco(h: dict) -> list[Row]:
         rows.append(row(f"MC-PILCO success after {seconds} s of experience ({h['seeds']} seeds)",
                         h[f"success_{seconds}s"], "%", thesis=fmt(ours, "%"), headline=seconds in (6, 12),
                         **goal))
-        if _has(h, f"pilco_success_{seconds}s"):
-            rows.append(row(f"TorchRL PILCO success after {seconds} s", h[f"pilco_success_{seconds}s"], "%",
+        if _has(h, f"torchrl_pilco_success_{seconds}s"):
+            rows.append(row(f"TorchRL PILCO success after {seconds} s", h[f"torchrl_pilco_success_{seconds}s"], "%",
                             thesis=f"PILCO {fmt(pilco, '%')}"))
     rows += [row("optimisation step, M = 100, H = 30, median", h["opt_step_s_median"] * 1e3, "ms",
                  at_most=85.0),
