@@ -108,7 +108,7 @@ def wilson_interval(successes: int, total: int, z: float = 1.96) -> tuple[float,
     rate = successes / total
     centre = (rate + z * z / (2 * total)) / (1 + z * z / total)
     half = z * np.sqrt(rate * (1 - rate) / total + z * z / (4 * total * total)) / (1 + z * z / total)
-    return float(centre - half), float(centre + half)
+    return max(float(centre - half), 0.0), min(float(centre + half), 1.0)
 
 
 def summarise_peer(results: dict[str, dict], prefix: str) -> dict:
