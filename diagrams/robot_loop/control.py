@@ -288,6 +288,7 @@ class Controller:
         home = _status_at(robot.home)
         self._status_bytes = home.encode()
         self._fix_inputs(self.context, monitor_simulator.get_mutable_context(), home)
+        self._flags = {"collision": 0.0, "resume": 0.0}          # as `_fix_inputs` fixed them
         self.simulator.Initialize()
         monitor_simulator.Initialize()
         ports = MonitorPorts(monitor_simulator, *self._monitor_ports.values(),
@@ -434,11 +435,11 @@ class Controller:
             measured = math.nan
         self._monitor_latest = self._monitor_output(stale)
         commanding = self.counts["commands_sent"] > 0      # before: the robot's own brake holds it
-        self._ports["collision"].FixValue(self.context, self.output("collision") if commanding else [0.0])
+        self._fix_flag("collision", float(self.output("collision")[0]) if commanding else 0.0)
         if self._reference is not None:
             value = reference_at(self._reference, target - self._reference_start)
             self._ports["reference"].FixValue(self.context, value)
-        self._ports["resume"].FixValue(self.context, [1.0 if self._resume else 0.0])
+        self._fix_flag("resume", 1.0 if self._resume else 0.0)
         was_reacting = self.output("reacting")[0] > 0.5
         if target - self.time > RESYNC_S:
             self._resync(target)
@@ -469,6 +470,13 @@ class Controller:
                             ("stale", stale), ("armed", self.counts["statuses_handled"] > 2 * self.config.arm_cycles),
                             ("error_sq", float(np.sum((reference[:self.n] - x[:self.n]) ** 2)))):
             self.records[name].append(value)
+
+    def _fix_flag(self, name: str, value: float) -> None:
+        """Fixes the task's 1-vector input `name` (collision, resume) to `value` where it
+        changed: an unchanged FixValue still invalidates every cache downstream of it."""
+        if self._flags.get(name) != value:
+            self._ports[name].FixValue(self.context, [value])
+            self._flags[name] = value
 
     def _monitor_output(self, stale: bool) -> tuple[float, float]:
         """The monitor's newest (valid, collision); in a stale cycle (0, 1) at once: the
