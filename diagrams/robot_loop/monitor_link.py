@@ -13,7 +13,7 @@ holds. (A pause of the parent itself leaves one request pending, not a lag.)
 
 The pipe's messages (little-endian): a request is REQUEST (target [s], measured [s] or
 NaN, resync [s] or NaN: first move the Diagram's time there), the status's lcm bytes and
-the reference [q_r; q̇_r] (2n float64); an answer is ANSWER (target, valid, collision).
+the reference [q_r; q̇_r] (2n float64); an answer is ANSWER (valid, collision).
 A request is under PIPE_BUF bytes, so that it is written whole or not at all.
 """
 
@@ -32,7 +32,7 @@ from pydrake.systems.framework import InputPort, OutputPort
 from pydrake.systems.lcm import _Serializer_
 
 REQUEST = struct.Struct("<dddI")
-ANSWER = struct.Struct("<ddd")
+ANSWER = struct.Struct("<dd")
 CHILD_PRIORITY_DROP = 1            # the child's SCHED_FIFO priority is the parent's minus this
 
 
@@ -61,6 +61,11 @@ class MonitorPorts:
         self.measurement_time.FixValue(context, [measured])
         if target > context.get_time():
             self.simulator.AdvanceTo(target)
+        return self.outputs()
+
+    def outputs(self) -> tuple[float, float]:
+        """(valid, collision) now."""
+        context = self.simulator.get_context()
         return float(self.valid.Eval(context)[0]), float(self.collision.Eval(context)[0])
 
 
@@ -72,8 +77,7 @@ class InlineMonitor:
     def __init__(self, ports: MonitorPorts):
         self.ports, self.overruns = ports, 0
         self._resync = math.nan
-        context = ports.simulator.get_context()
-        self._latest = (float(ports.valid.Eval(context)[0]), float(ports.collision.Eval(context)[0]))
+        self._latest = ports.outputs()
 
     def resync(self, time: float) -> None:
         """The next `submit` first moves the Diagram's time to `time` [s]."""
@@ -106,15 +110,15 @@ class MonitorProcess:
         self._requests = self._answers = -1
         self._resync = math.nan
         self._buffer = b""
-        self._latest: tuple[float, float, float] | None = None      # (target, valid, collision)
+        self._latest: tuple[float, float] | None = None             # the newest answer
         self._full = False
-        context = ports.simulator.get_context()                     # what `latest` gives before an answer
-        self._initial = (float(ports.valid.Eval(context)[0]), float(ports.collision.Eval(context)[0]))
+        self._initial = ports.outputs()                              # what `latest` gives before an answer
 
     @property
     def ready(self) -> bool:
         """Whether the child has answered once."""
-        self._read_answers()
+        if self._latest is None:
+            self._read_answers()
         return self._latest is not None
 
     def resync(self, time: float) -> None:
@@ -146,7 +150,7 @@ class MonitorProcess:
             return self._initial
         if self.ended or self.sent - self.answered > self.max_pending or self._full:
             return 0.0, 1.0
-        return self._latest[1], self._latest[2]
+        return self._latest
 
     def _read_answers(self) -> None:
         if self._answers < 0:
@@ -221,7 +225,7 @@ def serve(requests: int, answers: int, ports: MonitorPorts) -> None:
         serializer.Deserialize(body[:length], value)
         reference = np.frombuffer(body[length:], dtype="<f8")
         valid, collision = ports.step(target, value, reference, measured, resync)
-        os.write(answers, ANSWER.pack(target, valid, collision))
+        os.write(answers, ANSWER.pack(valid, collision))
 
 
 def _read_exact(fd: int, size: int) -> bytes | None:
